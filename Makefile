@@ -1,0 +1,36 @@
+# rabbit: every target sets up what it needs (a fresh machine needs only Python, pip and gcc).
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+OUT    ?= out
+
+.PHONY: setup generate test lint format demo gaits bench clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+generate: setup
+	$(BIN)/python -m codegen
+
+test: setup
+	$(BIN)/python -m pytest
+
+lint: setup
+	$(BIN)/ruff check codegen rabbit tests
+	$(BIN)/ruff format --check codegen rabbit tests
+
+format: setup
+	$(BIN)/ruff format codegen rabbit tests
+	$(BIN)/ruff check --fix codegen rabbit tests
+
+demo: setup
+	$(BIN)/python -m rabbit.demo --out $(OUT)/demo
+
+clean:
+	rm -rf $(VENV) build .pytest_cache .ruff_cache

@@ -1,0 +1,34 @@
+"""python -m codegen [--model NAME|FILE] [--out DIR]: regenerate the C code."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .generate import DEFAULT_OUT, generate
+from .params import ModelFileError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m codegen", description=__doc__)
+    parser.add_argument("--model", default="rabbit", help="built-in model name or .toml path")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    try:
+        result = generate(args.model, args.out)
+    except ModelFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    total = sum(f.stat().st_size for f in result.files)
+    print(
+        f"wrote {len(result.files)} files ({total / 1024:.0f} KiB) to {result.out_dir} "
+        f"in {time.perf_counter() - start:.1f} s"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""Compile the generated C into one shared library, cached by content hash.
+
+The library is rebuilt only when the C sources, the compiler or the flags change; builds are
+written to a temporary file and renamed into place, so concurrent processes never see a
+half-written library. Symbols are bound inside the library (-Wl,-Bsymbolic) so that a
+generated name can never resolve to a libc function.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+CFLAGS = ("-O2", "-fPIC", "-std=c99", "-shared", "-Wl,-Bsymbolic")
+
+
+class BuildError(RuntimeError):
+    """The C compiler failed; the message carries its full output."""
+
+
+def find_compiler() -> str | None:
+    """$RABBIT_CC, else $CC, else cc/gcc/clang on PATH; None when there is none."""
+    for candidate in (os.environ.get("RABBIT_CC"), os.environ.get("CC"), "cc", "gcc", "clang"):
+        if candidate:
+            found = shutil.which(candidate)
+            if found:
+                return found
+            if candidate == os.environ.get("RABBIT_CC"):
+                return None
+    return None
+
+
+def sources(gen_dir: Path) -> list[Path]:
+    return sorted(gen_dir.glob("rabbit_*.c"))
+
+
+def library_hash(gen_dir: Path, compiler: str) -> str:
+    h = hashlib.sha256()
+    h.update(compiler.encode() + b"\0" + " ".join(CFLAGS).encode() + b"\0")
+    for path in sources(gen_dir) + sorted(gen_dir.glob("rabbit_*.h")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:24]
+
+
+def build_library(gen_dir: Path, cache: Path, compiler: str, *, verbose: bool = True) -> Path:
+    """Path of the shared library for gen_dir's C, compiling it if it is not cached."""
+    srcs = sources(gen_dir)
+    if not srcs:
+        raise BuildError(f"no rabbit_*.c files in {gen_dir}: run `make generate`")
+    target_dir = cache / "lib" / library_hash(gen_dir, compiler)
+    suffix = ".dylib" if sys.platform == "darwin" else ".so"
+    target = target_dir / f"librabbit{suffix}"
+    if target.exists():
+        return target
+    target_dir.mkdir(parents=True, exist_ok=True)
+    if verbose:
+        print(f"rabbit: compiling generated C from {gen_dir} (once; cached in {target_dir})",
+              file=sys.stderr)
+    fd, tmp = tempfile.mkstemp(suffix=suffix, dir=target_dir)
+    os.close(fd)
+    cmd = [compiler, *CFLAGS, "-o", tmp, *map(str, srcs), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        Path(tmp).unlink(missing_ok=True)
+        raise BuildError(
+            f"compiling the generated C failed (exit {proc.returncode}):\n  {' '.join(cmd)}\n"
+            f"{proc.stdout}{proc.stderr}"
+        )
+    os.replace(tmp, target)
+    return target
