@@ -12,7 +12,12 @@ from dataclasses import dataclass, field
 import casadi as ca
 
 C_INT = "long long int"
-CODEGEN_OPTIONS = {"with_header": False, "verbose": False, "casadi_real": "double", "casadi_int": C_INT}
+CODEGEN_OPTIONS = {
+    "with_header": False,
+    "verbose": False,
+    "casadi_real": "double",
+    "casadi_int": C_INT,
+}
 
 
 class FreeSymbolError(ValueError):

@@ -8,7 +8,10 @@ from . import dynamics, impact, kinematics
 from .emit import CModule
 from .params import ModelParams
 
-Q_DOC = "absolute link angles q1..q5 [rad] (stance tibia, stance femur, torso, swing femur, swing tibia)"
+Q_DOC = (
+    "absolute link angles q1..q5 [rad] "
+    "(stance tibia, stance femur, torso, swing femur, swing tibia)"
+)
 DQ_DOC = "angular velocities dq1..dq5 [rad/s]"
 U_DOC = "joint torques u1..u4 [N m] (stance knee, stance hip, swing hip, swing knee)"
 
@@ -19,39 +22,57 @@ def build_model_module(p: ModelParams) -> CModule:
     ddq = ca.SX.sym("ddq", 5)
     u = ca.SX.sym("u", 4)
     tau = ca.SX.sym("tau_dist", 4)
-    mod = CModule("rabbit_model", f"Model '{p.name}': single-support dynamics, kinematics, impact.", __name__)
+    mod = CModule(
+        "rabbit_model", f"Model '{p.name}': single-support dynamics, kinematics, impact.", __name__
+    )
     qi = ("q", q, Q_DOC)
     dqi = ("dq", dq, DQ_DOC)
 
     mod.add(
-        "rabbit_mass_matrix", "D(q), the single-support inertia matrix.",
-        [qi], [("D", dynamics.mass_matrix(q, p), "D [kg m^2], symmetric positive definite")],
+        "rabbit_mass_matrix",
+        "D(q), the single-support inertia matrix.",
+        [qi],
+        [("D", dynamics.mass_matrix(q, p), "D [kg m^2], symmetric positive definite")],
     )
     mod.add(
-        "rabbit_coriolis_matrix", "C(q, dq) from the Christoffel symbols (dD/dt - 2C skew).",
-        [qi, dqi], [("C", dynamics.coriolis_matrix(q, dq, p), "C [kg m^2/s]")],
+        "rabbit_coriolis_matrix",
+        "C(q, dq) from the Christoffel symbols (dD/dt - 2C skew).",
+        [qi, dqi],
+        [("C", dynamics.coriolis_matrix(q, dq, p), "C [kg m^2/s]")],
     )
     mod.add(
-        "rabbit_gravity_vector", "G(q) = dV/dq.",
-        [qi], [("G", dynamics.gravity_vector(q, p), "G [N m]")],
+        "rabbit_gravity_vector",
+        "G(q) = dV/dq.",
+        [qi],
+        [("G", dynamics.gravity_vector(q, p), "G [N m]")],
     )
     mod.add(
-        "rabbit_bias", "h(q, dq) = C(q, dq) dq + G(q).",
-        [qi, dqi], [("h", dynamics.bias(q, dq, p), "h [N m]")],
+        "rabbit_bias",
+        "h(q, dq) = C(q, dq) dq + G(q).",
+        [qi, dqi],
+        [("h", dynamics.bias(q, dq, p), "h [N m]")],
     )
     mod.add(
-        "rabbit_forward_dynamics", "ddq = D^-1 (B (u + tau_dist) - C dq - G).",
-        [qi, dqi, ("u", u, U_DOC), ("tau_dist", tau, "joint disturbance torques [N m], order of u")],
+        "rabbit_forward_dynamics",
+        "ddq = D^-1 (B (u + tau_dist) - C dq - G).",
+        [
+            qi,
+            dqi,
+            ("u", u, U_DOC),
+            ("tau_dist", tau, "joint disturbance torques [N m], order of u"),
+        ],
         [("ddq", dynamics.forward_dynamics(q, dq, u, tau, p), "angular accelerations [rad/s^2]")],
     )
     mod.add(
-        "rabbit_stance_force", "Stance-foot ground reaction M (p_com'' + (0, g)).",
+        "rabbit_stance_force",
+        "Stance-foot ground reaction M (p_com'' + (0, g)).",
         [qi, dqi, ("ddq", ddq, "angular accelerations [rad/s^2]")],
         [("F", dynamics.stance_reaction_force(q, dq, ddq, p), "(F_x, F_y) [N], F_y > 0 pushes up")],
     )
     joints = kinematics.joint_positions(q, p)
     mod.add(
-        "rabbit_kinematics", "Joint positions and whole-body COM, stance foot at the origin.",
+        "rabbit_kinematics",
+        "Joint positions and whole-body COM, stance foot at the origin.",
         [qi],
         [
             (
@@ -64,7 +85,8 @@ def build_model_module(p: ModelParams) -> CModule:
     )
     foot = kinematics.swing_foot(q, p)
     mod.add(
-        "rabbit_swing_foot", "Swing-foot position and velocity (the guard is y = 0, dy < 0).",
+        "rabbit_swing_foot",
+        "Swing-foot position and velocity (the guard is y = 0, dy < 0).",
         [qi, dqi],
         [
             ("p", foot, "(x, y) [m]"),
@@ -72,25 +94,36 @@ def build_model_module(p: ModelParams) -> CModule:
         ],
     )
     mod.add(
-        "rabbit_energy", "Kinetic and potential energy and the momentum xi2 = 1^T D dq.",
+        "rabbit_energy",
+        "Kinetic and potential energy and the momentum xi2 = 1^T D dq.",
         [qi, dqi],
         [
             ("T", dynamics.kinetic_energy(q, dq, p), "kinetic energy [J]"),
             ("V", dynamics.potential_energy(q, p), "potential energy [J], zero at ground level"),
-            ("xi2", dynamics.angular_momentum_about_stance_foot(q, dq, p),
-             "1^T D dq [kg m^2/s]: angular momentum about the stance foot, clockwise positive"),
+            (
+                "xi2",
+                dynamics.angular_momentum_about_stance_foot(q, dq, p),
+                "1^T D dq [kg m^2/s]: angular momentum about the stance foot, clockwise positive",
+            ),
         ],
     )
     imp = impact.impact_map(q, dq, p)
     mod.add(
-        "rabbit_impact_map", "Rigid impact on the 7-DOF model, then relabeling q+ = R q-.",
-        [("q", q, "pre-impact angles [rad] (swing foot on the ground)"),
-         ("dq", dq, "pre-impact velocities [rad/s]")],
+        "rabbit_impact_map",
+        "Rigid impact on the 7-DOF model, then relabeling q+ = R q-.",
+        [
+            ("q", q, "pre-impact angles [rad] (swing foot on the ground)"),
+            ("dq", dq, "pre-impact velocities [rad/s]"),
+        ],
         [
             ("q_plus", imp["q_plus"], "post-impact angles, relabeled [rad]"),
             ("dq_plus", imp["dq_plus"], "post-impact velocities, relabeled [rad/s]"),
             ("impulse", imp["impulse"], "ground impulse on the new stance foot (x, y) [N s]"),
-            ("liftoff", imp["liftoff_velocity"], "old stance foot velocity after impact (x, y) [m/s]"),
+            (
+                "liftoff",
+                imp["liftoff_velocity"],
+                "old stance foot velocity after impact (x, y) [m/s]",
+            ),
         ],
     )
     return mod

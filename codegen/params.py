@@ -11,6 +11,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from .sources import codegen_sources_hash as codegen_sources_hash
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -22,14 +24,6 @@ MODELS_DIR = CODEGEN_DIR.parent / "rabbit" / "models"
 LINK_KEYS = ("length", "mass", "inertia", "com")
 ACTUATOR_KEYS = ("rotor_inertia", "gear_ratio", "include_rotor_inertia")
 TOP_KEYS = ("name", "gravity", "torso", "femur", "tibia", "actuators")
-
-
-def codegen_sources_hash() -> str:
-    """sha256 over the codegen sources (sorted by name), recorded in the manifest."""
-    h = hashlib.sha256()
-    for path in sorted(CODEGEN_DIR.glob("*.py")):
-        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()
 
 
 class ModelFileError(ValueError):
@@ -103,7 +97,9 @@ def resolve_model_path(name_or_path: str | Path) -> Path:
     return builtin
 
 
-def _number(path: Path, key: str, value: object, *, positive: bool, allow_zero: bool = False) -> float:
+def _number(
+    path: Path, key: str, value: object, *, positive: bool, allow_zero: bool = False
+) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ModelFileError(f"{path}: key '{key}' must be a number, got {value!r}")
     value = float(value)
@@ -133,7 +129,10 @@ def _link(path: Path, name: str, table: object) -> Link:
     if not isinstance(table, dict):
         raise ModelFileError(f"{path}: '{name}' must be a table [{name}]")
     _check_keys(path, f"{name}.", table, LINK_KEYS)
-    values = {k: _number(path, f"{name}.{k}", table[k], positive=True) for k in LINK_KEYS}
+    values = {
+        k: _number(path, f"{name}.{k}", table[k], positive=True, allow_zero=(k == "com"))
+        for k in LINK_KEYS
+    }
     if values["com"] > values["length"]:
         raise ModelFileError(
             f"{path}: key '{name}.com' = {values['com']} lies beyond the link "
@@ -169,7 +168,11 @@ def load_model(name_or_path: str | Path) -> ModelParams:
         femur=_link(path, "femur", data["femur"]),
         tibia=_link(path, "tibia", data["tibia"]),
         rotor_inertia=_number(
-            path, "actuators.rotor_inertia", actuators["rotor_inertia"], positive=True, allow_zero=True
+            path,
+            "actuators.rotor_inertia",
+            actuators["rotor_inertia"],
+            positive=True,
+            allow_zero=True,
         ),
         gear_ratio=_number(path, "actuators.gear_ratio", actuators["gear_ratio"], positive=True),
         include_rotor_inertia=include,

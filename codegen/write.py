@@ -59,7 +59,9 @@ def render(modules: list[CModule], p: ModelParams) -> dict[str, str]:
         "casadi_version": ca.__version__,
         "model": {"name": p.name, "file": _display_path(p.source), "sha256": p.sha256},
         "codegen_sha256": codegen_hash,
-        "files": {name: hashlib.sha256(t.encode()).hexdigest() for name, t in sorted(texts.items())},
+        "files": {
+            name: hashlib.sha256(t.encode()).hexdigest() for name, t in sorted(texts.items())
+        },
         "functions": functions,
     }
     texts["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"

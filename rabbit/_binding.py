@@ -72,7 +72,7 @@ class NativeFunction:
     def __call__(self, *args) -> tuple[np.ndarray, ...]:
         if len(args) != len(self.inputs):
             raise TypeError(f"{self.name} takes {len(self.inputs)} inputs, got {len(args)}")
-        for buf, spec, value in zip(self._in, self.inputs, args):
+        for buf, spec, value in zip(self._in, self.inputs, args, strict=True):
             buf[...] = _prepare(self.name, spec, value)
         status = self._cfun(*self._call_args)
         if status != 0:
@@ -94,10 +94,10 @@ class CasadiFunction:
             raise TypeError(f"{self.name} takes {len(self.inputs)} inputs, got {len(args)}")
         prepared = [
             _prepare(self.name, s, v).reshape((s.rows, s.cols), order="F")
-            for s, v in zip(self.inputs, args)
+            for s, v in zip(self.inputs, args, strict=True)
         ]
         result = self._f.call(prepared)
         return tuple(
             np.array(r, dtype=float).reshape(s.shape, order="F")
-            for r, s in zip(result, self.outputs)
+            for r, s in zip(result, self.outputs, strict=True)
         )

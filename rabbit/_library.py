@@ -84,12 +84,37 @@ def verify_manifest(manifest: dict, p: ModelParams, gen_dir: Path) -> None:
             raise StaleGeneratedCodeError(f"{path} is missing or was modified by hand: {fix}")
 
 
+def _manifest_model_file(manifest: dict) -> Path | None:
+    """The model file a manifest was generated from (relative paths: from the repository)."""
+    file = manifest.get("model", {}).get("file")
+    if not file:
+        return None
+    path = Path(file)
+    return (path if path.is_absolute() else _paths.REPO_ROOT / path).resolve()
+
+
+def _uses_default_generated_dir(manifest: dict, p: ModelParams) -> bool:
+    """generated/ serves p when it was generated from p's file, or from identical content.
+
+    A file of the same name elsewhere (e.g. an edited copy of rabbit.toml) is another model:
+    it is generated into the cache instead of being refused as stale.
+    """
+    model = manifest.get("model", {})
+    if model.get("sha256") == p.sha256:
+        return True
+    source = _manifest_model_file(manifest)
+    return source is not None and source == Path(p.source).resolve()
+
+
 def _generated_dir_for(p: ModelParams) -> Path:
     default = _paths.generated_dir()
     manifest_path = default / "manifest.json"
-    if manifest_path.is_file() and json.loads(manifest_path.read_text())["model"]["name"] == p.name:
+    if manifest_path.is_file() and _uses_default_generated_dir(
+        json.loads(manifest_path.read_text()), p
+    ):
         return default
-    target = _paths.cache_dir() / "generated" / f"{p.name}-{p.sha256[:12]}-{codegen_sources_hash()[:12]}"
+    key = f"{p.name}-{p.sha256[:12]}-{codegen_sources_hash()[:12]}"
+    target = _paths.cache_dir() / "generated" / key
     if not (target / "manifest.json").is_file():
         from codegen.generate import generate
 
@@ -103,10 +128,20 @@ def _casadi_functions(p: ModelParams, manifest: dict) -> dict:
 
     modules, _ = build_modules(p.source)
     found = {e.name: e.function for mod in modules for e in mod.functions}
-    return {name: CasadiFunction(found[name], entry) for name, entry in manifest["functions"].items()}
+    return {
+        name: CasadiFunction(found[name], entry) for name, entry in manifest["functions"].items()
+    }
 
 
 _CACHE: dict[tuple, Library] = {}
+
+
+def clear_cache() -> None:
+    """Forget every loaded library, e.g. after changing RABBIT_* environment variables.
+
+    Models already created keep working; the next load verifies, builds and binds anew.
+    """
+    _CACHE.clear()
 
 
 def load_library(model: str | Path = "rabbit", backend: str = "auto") -> Library:

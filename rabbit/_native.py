@@ -59,8 +59,10 @@ def build_library(gen_dir: Path, cache: Path, compiler: str, *, verbose: bool = 
         return target
     target_dir.mkdir(parents=True, exist_ok=True)
     if verbose:
-        print(f"rabbit: compiling generated C from {gen_dir} (once; cached in {target_dir})",
-              file=sys.stderr)
+        print(
+            f"rabbit: compiling generated C from {gen_dir} (once; cached in {target_dir})",
+            file=sys.stderr,
+        )
     fd, tmp = tempfile.mkstemp(suffix=suffix, dir=target_dir)
     os.close(fd)
     cmd = [compiler, *CFLAGS, "-o", tmp, *map(str, srcs), "-lm"]

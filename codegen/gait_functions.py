@@ -1,0 +1,154 @@
+"""The gait functions for rabbit_gait.c: invariance and characterization maps, HZD, speed map,
+margins and orbit profile, for each supported Bezier degree M (names rabbit_gait_m<M>_*)."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from . import characterization, vhc, zero_dynamics
+from .emit import CModule
+from .params import ModelParams
+from .zero_dynamics import LIMIT_DOCS, MARGIN_NAMES, MARGIN_NODES, SPEED_NODES
+
+DEGREES = (3, 5)
+
+
+def beta_doc(M: int) -> str:
+    return (
+        f"Bezier coefficients, 4x{M + 1}: row i = output q_(i+2), column k = beta_k "
+        f"(flat index 4k + i); impact invariant (theta+ = beta[3,{M}], theta- = beta[3,0])"
+    )
+
+
+def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
+    pre = f"rabbit_gait_m{M}"
+    bdoc = beta_doc(M)
+    nodes = zero_dynamics.node_functions(M, p)
+
+    q_minus = ca.SX.sym("q_minus", 5)
+    interior = ca.SX.sym("interior", 4, M - 2)
+    mod.add(
+        f"{pre}_invariant",
+        "Impact-invariance map (corrected eq. 18-19): free data -> beta.",
+        [
+            ("q_minus", q_minus, "pre-impact pose on the guard [rad]"),
+            ("interior", interior, f"interior columns beta_2..beta_{M - 1} (4x{M - 2}) [rad]"),
+        ],
+        [("beta", vhc.invariant_coefficients(q_minus, interior, p), bdoc)],
+    )
+
+    beta_c = ca.SX.sym("beta_c", 2)
+    beta_nom_sx = ca.SX.sym("beta_nom", 4, M + 1)
+    char_sx = ca.Function(
+        f"{pre}_char_sx",
+        [beta_c, beta_nom_sx],
+        [characterization.characterize(beta_c, beta_nom_sx, p)],
+    )
+    mod.add(
+        f"{pre}_characterize",
+        "Characterization map (torso angle at impact, step length) -> beta around beta_nom.",
+        [
+            ("beta_c", beta_c, "(torso angle at impact [rad], step length [m])"),
+            ("beta_nom", beta_nom_sx, "nominal gait, " + bdoc),
+        ],
+        [
+            ("beta", char_sx(beta_c, beta_nom_sx), bdoc),
+            (
+                "beta_c_nom",
+                characterization.nominal_characterization(beta_nom_sx, p),
+                "beta_c of the nominal gait itself",
+            ),
+        ],
+    )
+
+    beta = ca.MX.sym("beta", 4, M + 1)
+    hzd = zero_dynamics.hzd_quantities(beta, nodes, SPEED_NODES)
+    outs = ["speed", "step_time", "step_length", "delta2", "zeta_minus", "W_minus"]
+    f = ca.Function(f"{pre}_hzd", [beta], [hzd[k] for k in outs], ["beta"], outs)
+    mod.add_function(
+        f,
+        f"Fixed point of the HZD ({SPEED_NODES}-interval Chebyshev quadrature).",
+        [bdoc],
+        [
+            "average speed F(beta) [m/s]",
+            "step time T_I [s]",
+            "step length [m]",
+            "delta^2 [-]",
+            "xi2^2/2 before impact [(kg m^2/s)^2]",
+            "W(theta-) [(kg m^2/s)^2]",
+        ],
+    )
+    speed = hzd["speed"]
+    f = ca.Function(
+        f"{pre}_speed", [beta], [speed, ca.jacobian(speed, beta)], ["beta"], ["speed", "jac"]
+    )
+    mod.add_function(
+        f,
+        "Speed map F(beta) and its Jacobian by AD.",
+        [bdoc],
+        ["F(beta) [m/s]", f"dF/dbeta (1x{4 * (M + 1)}, flat column-major beta) [m/s/rad]"],
+    )
+
+    bc = ca.MX.sym("beta_c", 2)
+    bnom = ca.MX.sym("beta_nom", 4, M + 1)
+    beta_of_c = char_sx(bc, bnom)
+    speed_c = zero_dynamics.hzd_quantities(beta_of_c, nodes, SPEED_NODES)["speed"]
+    f = ca.Function(
+        f"{pre}_speed_char",
+        [bc, bnom],
+        [speed_c, ca.jacobian(speed_c, bc), beta_of_c],
+        ["beta_c", "beta_nom"],
+        ["speed", "jac", "beta"],
+    )
+    mod.add_function(
+        f,
+        "F(beta(beta_c)) and dF/dbeta_c through the characterization map (eq. 30).",
+        ["(torso angle at impact [rad], step length [m])", "nominal gait, " + bdoc],
+        ["F [m/s]", "dF/dbeta_c (1x2) [m/s/rad, 1/s]", bdoc],
+    )
+
+    limits = ca.MX.sym("limits", 4)
+    values, mask, prof = zero_dynamics.margins(beta, nodes, limits, MARGIN_NODES)
+    f = ca.Function(
+        f"{pre}_margins",
+        [beta, limits],
+        [values, mask],
+        ["beta", "limits"],
+        ["margins", "violations"],
+    )
+    mod.add_function(
+        f,
+        f"Validity margins on {MARGIN_NODES + 1} Chebyshev-Lobatto nodes and the verdict.",
+        [bdoc, LIMIT_DOCS],
+        [
+            f"{len(MARGIN_NAMES)} margins: " + ", ".join(MARGIN_NAMES),
+            "violation bitmask (bit k = reason k of codegen.zero_dynamics.REASONS; "
+            "bit 9 torque is a warning); valid iff (violations & 511) == 0",
+        ],
+    )
+    names = ["sigma", "theta", "theta_dot", "foot_y", "fx", "fy", "torque"]
+    f = ca.Function(f"{pre}_orbit", [beta], [prof[k] for k in names], ["beta"], names)
+    n = MARGIN_NODES + 1
+    mod.add_function(
+        f,
+        f"The periodic orbit on {n} Chebyshev-Lobatto nodes of sigma.",
+        [bdoc],
+        [
+            f"sigma (1x{n})",
+            "theta = q1 [rad]",
+            "dtheta/dt [rad/s]",
+            "swing-foot height [m]",
+            "stance F_x [N]",
+            "stance F_y [N]",
+            f"torques u1..u4 on the orbit (4x{n}) [N m]",
+        ],
+    )
+
+
+def build_gait_module(p: ModelParams) -> CModule:
+    mod = CModule(
+        "rabbit_gait", f"Model '{p.name}': VHC gaits, hybrid zero dynamics, speed map.", __name__
+    )
+    for M in DEGREES:
+        add_gait_functions(mod, M, p)
+    return mod
