@@ -29,6 +29,9 @@ format: setup
 	$(BIN)/ruff format codegen rabbit tests
 	$(BIN)/ruff check --fix codegen rabbit tests
 
+gaits: setup
+	$(BIN)/python -m rabbit.gait optimize --gait all
+
 demo: setup
 	$(BIN)/python -m rabbit.demo --out $(OUT)/demo
 

@@ -71,6 +71,7 @@ class GaitTarget:
     torso_deviation: float = 0.4  # the same for the torso row [rad]
     nodes: int = 24
     continuation_step: float = 0.1  # [m/s]
+    start_from: str | None = None  # a committed gait to degree-elevate as the start
     model: str = "rabbit"
 
 
@@ -339,6 +340,26 @@ class GaitProblem:
         return np.array(sol["x"]).ravel(), stats
 
 
+def elevate_degree(beta: np.ndarray, M: int) -> np.ndarray:
+    """The same Bezier curves written with degree M >= the current one (exact)."""
+    beta = np.asarray(beta, dtype=float)
+    while beta.shape[1] - 1 < M:
+        n = beta.shape[1] - 1
+        out = np.empty((beta.shape[0], n + 2))
+        out[:, 0], out[:, -1] = beta[:, 0], beta[:, -1]
+        for i in range(1, n + 1):
+            a = i / (n + 1)
+            out[:, i] = a * beta[:, i - 1] + (1 - a) * beta[:, i]
+        beta = out
+    return beta
+
+
+def free_data_vector(beta: np.ndarray) -> np.ndarray:
+    M = beta.shape[1] - 1
+    q_minus = np.concatenate([[beta[3, 0]], beta[:, M]])
+    return np.concatenate([q_minus, beta[:, 2:M].ravel(order="F")])
+
+
 def free_start(target: GaitTarget, p: ModelParams) -> np.ndarray:
     step = target.step_length or 0.5
     torso = target.torso if target.torso is not None else 1.65
@@ -351,7 +372,8 @@ TARGETS = {
     # raised and the peak torque is reported as a warning by the margins.
     "paper": GaitTarget("paper", M=3, speed=1.0, torso=1.65, step_length=0.7, torque_limit=1500.0),
     "low-torque": GaitTarget(
-        "low-torque", M=5, speed=1.0, torso=1.65, step_length=0.7, torque_limit=150.0
+        "low-torque", M=5, speed=1.0, torso=1.65, step_length=0.7, torque_limit=150.0,
+        start_from="paper",
     ),
 }
 
@@ -376,11 +398,16 @@ def verify(beta: np.ndarray, target: GaitTarget, p: ModelParams) -> tuple[dict, 
 def optimize(target: GaitTarget, *, verbose: bool = False, log=print) -> GaitResult:
     """Phase 1 (a shape with an orbit), elastic solve (always feasible), hard solve, fine check."""
     prob = GaitProblem(target)
-    z0 = free_start(target, prob.p)
-    log(f"[{target.name}] phase 1: a shape with a periodic orbit")
-    z1, st = prob.find_start(z0, verbose=verbose)
-    if not st["success"]:
-        raise GaitOptimizationError(f"{target.name}: phase 1 failed ({st['return_status']})")
+    if target.start_from:
+        path = GAITS_DIR / f"{target.start_from}.json"
+        start = np.array(json.loads(path.read_text())["beta"])
+        log(f"[{target.name}] start: gait '{target.start_from}' raised to degree {target.M}")
+        z1 = free_data_vector(elevate_degree(start, target.M))
+    else:
+        log(f"[{target.name}] phase 1: a shape with a periodic orbit")
+        z1, st = prob.find_start(free_start(target, prob.p), verbose=verbose)
+        if not st["success"]:
+            raise GaitOptimizationError(f"{target.name}: phase 1 failed ({st['return_status']})")
     log(f"[{target.name}]   found one at {float(prob.speed_fn(z1)):.3f} m/s; elastic solve")
     z2, slack, st = prob.solve_elastic(z1, target.speed, verbose=verbose)
     viol = {k: v for k, v in prob.violations(z2, target.speed).items() if v > 1e-6}
