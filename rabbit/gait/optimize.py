@@ -62,6 +62,7 @@ class GaitTarget:
     min_clearance_mid: float = 0.01  # [m]
     # margins kept on the optimizer's coarser grid, so the fine-grid check passes
     mu_margin: float = 0.05
+    stance_friction_max: float | None = None  # tighter bound on |F_x/F_y| at the nominal
     force_margin: float = 10.0
     clearance_margin: float = 0.01
     delta2_max: float = 0.9
@@ -178,8 +179,9 @@ class GaitProblem:
         )
         add(fy, target.min_normal_force + target.force_margin, math.inf, "normal_force")
         mu = target.mu - target.mu_margin
-        add(mu * fy - fx, 0, math.inf, "friction")
-        add(mu * fy + fx, 0, math.inf, "friction")
+        mu_stance = min(mu, target.stance_friction_max or mu)
+        add(mu_stance * fy - fx, 0, math.inf, "friction")
+        add(mu_stance * fy + fx, 0, math.inf, "friction")
         imp = ph["impulse"]
         add(imp[1], 0.0, math.inf, "impulse")
         add(mu * imp[1] - imp[0], 0, math.inf, "impulse_friction")
@@ -370,10 +372,25 @@ def free_start(target: GaitTarget, p: ModelParams) -> np.ndarray:
 TARGETS = {
     # M = 3 cannot hold the paper's start point under 150 N m (SPEC section 9): the bound is
     # raised and the peak torque is reported as a warning by the margins.
-    "paper": GaitTarget("paper", M=3, speed=1.0, torso=1.65, step_length=0.7, torque_limit=1500.0),
+    # Stance friction is held well below mu at the nominal point so the torso knob has room.
+    "paper": GaitTarget(
+        "paper",
+        M=3,
+        speed=1.0,
+        torso=1.65,
+        step_length=0.7,
+        torque_limit=1500.0,
+        stance_friction_max=0.4,
+    ),
     "low-torque": GaitTarget(
-        "low-torque", M=5, speed=1.0, torso=1.65, step_length=0.7, torque_limit=150.0,
+        "low-torque",
+        M=5,
+        speed=1.0,
+        torso=1.65,
+        step_length=0.7,
+        torque_limit=150.0,
         start_from="paper",
+        stance_friction_max=0.4,
     ),
 }
 
