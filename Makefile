@@ -33,7 +33,8 @@ gaits: setup
 	$(BIN)/python -m rabbit.gait optimize --gait all
 
 demo: setup
-	$(BIN)/python -m rabbit.demo --out $(OUT)/demo
+	$(BIN)/python -m rabbit.simulate --scenario paper-step --out $(OUT)/paper-step
+	@echo "figures, animation and results: $(OUT)/paper-step/"
 
 clean:
 	rm -rf $(VENV) build .pytest_cache .ruff_cache

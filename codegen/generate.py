@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .controller import build_control_module
 from .gait_functions import build_gait_module
 from .model_functions import build_model_module
 from .params import load_model
@@ -14,7 +15,7 @@ DEFAULT_OUT = REPO_ROOT / "generated"
 
 def build_modules(model: str | Path):
     p = load_model(model)
-    return [build_model_module(p), build_gait_module(p)], p
+    return [build_model_module(p), build_gait_module(p), build_control_module(p)], p
 
 
 def generate(model: str | Path = "rabbit", out_dir: Path = DEFAULT_OUT) -> GeneratedFiles:

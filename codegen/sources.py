@@ -14,6 +14,7 @@ CODEGEN_DIR = Path(__file__).resolve().parent
 GENERATOR_MODULES = (
     "bezier",
     "characterization",
+    "controller",
     "dynamics",
     "emit",
     "gait_functions",

@@ -24,14 +24,20 @@ def phase_limits(beta):
 
 
 def desired(theta, beta, *, clip: bool = True):
-    """h_d(theta) and its first two derivatives with respect to theta (sigma clipped to [0, 1])."""
+    """h_d(theta) and its first two derivatives with respect to theta.
+
+    clip: sigma is clipped to [0, 1] (SPEC section 4), h_d held constant outside and its
+    derivatives zero there, so that L_f y = d/dt y everywhere.
+    """
     theta_plus, theta_minus = phase_limits(beta)
     span = theta_minus - theta_plus
     s = (theta - theta_plus) / span
-    if clip:
-        s = ca.fmin(ca.fmax(s, 0), 1)
-    h, dh, ddh = bezier_with_derivatives(beta, s)
-    return h, dh / span, ddh / span**2
+    if not clip:
+        h, dh, ddh = bezier_with_derivatives(beta, s)
+        return h, dh / span, ddh / span**2
+    inside = ca.logic_and(s >= 0, s <= 1)
+    h, dh, ddh = bezier_with_derivatives(beta, ca.fmin(ca.fmax(s, 0), 1))
+    return h, inside * dh / span, inside * ddh / span**2
 
 
 def manifold(theta, beta):

@@ -46,6 +46,15 @@ def _prepare(fname: str, spec: PortSpec, value) -> np.ndarray:
     return a.reshape(spec.shape, order="F") if a.shape != spec.shape else a
 
 
+def _views(block: np.ndarray, specs: list[PortSpec]) -> list[np.ndarray]:
+    """Consecutive column-major views of one contiguous block, one per port."""
+    out, start = [], 0
+    for s in specs:
+        out.append(block[start : start + s.size].reshape(s.shape, order="F"))
+        start += s.size
+    return out
+
+
 class NativeFunction:
     """One generated C function, called through ctypes with preallocated buffers."""
 
@@ -56,8 +65,10 @@ class NativeFunction:
         self._cfun = getattr(lib, name)
         self._cfun.restype = ctypes.c_int
         self._cfun.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
-        self._in = [np.zeros(s.shape, order="F") for s in self.inputs]
-        self._out = [np.zeros(s.shape, order="F") for s in self.outputs]
+        self._in_block = np.zeros(max(sum(s.size for s in self.inputs), 1))
+        self._in = _views(self._in_block, self.inputs)
+        self._out_block = np.zeros(max(sum(s.size for s in self.outputs), 1))
+        self._out = _views(self._out_block, self.outputs)
         arg = (ctypes.c_void_p * max(entry["sz_arg"], 1))()
         res = (ctypes.c_void_p * max(entry["sz_res"], 1))()
         for i, buf in enumerate(self._in):
@@ -73,7 +84,16 @@ class NativeFunction:
         if len(args) != len(self.inputs):
             raise TypeError(f"{self.name} takes {len(self.inputs)} inputs, got {len(args)}")
         for buf, spec, value in zip(self._in, self.inputs, args, strict=True):
-            buf[...] = _prepare(self.name, spec, value)
+            a = np.asarray(value, dtype=float)
+            if a.shape == buf.shape:
+                buf[...] = a
+            elif a.size == spec.size:
+                buf[...] = a.reshape(spec.shape, order="F")
+            else:
+                _prepare(self.name, spec, a)
+        if not np.isfinite(self._in_block).all():
+            for spec, value in zip(self.inputs, args, strict=True):
+                _prepare(self.name, spec, value)
         status = self._cfun(*self._call_args)
         if status != 0:
             raise RuntimeError(f"{self.name} returned error status {status}")

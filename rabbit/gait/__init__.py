@@ -93,6 +93,11 @@ class Gait:
             raise ValueError(f"beta must be 4 x (M+1) with M >= 3, got shape {beta.shape}")
         if not np.isfinite(beta).all():
             raise ValueError("beta contains NaN or inf")
+        if beta[3, 0] == beta[3, -1]:
+            raise ValueError(
+                f"theta- = beta[3, 0] equals theta+ = beta[3, M] = {beta[3, 0]}: the phase "
+                "sigma = (theta - theta+) / (theta- - theta+) is undefined"
+            )
         self.beta = beta
         self.M = beta.shape[1] - 1
         self.name = name
@@ -133,6 +138,13 @@ class Gait:
     def from_free_data(cls, q_minus, interior, **kw) -> Gait:
         """Impact-invariant gait from the pre-impact pose and interior columns (eq. 18-19)."""
         interior = np.atleast_2d(np.asarray(interior, dtype=float))
+        q_minus = np.asarray(q_minus, dtype=float)
+        if q_minus.shape != (5,):
+            raise ValueError(f"q_minus must be the 5 pre-impact angles, got shape {q_minus.shape}")
+        if q_minus[0] == q_minus[4]:
+            raise ValueError(
+                f"theta- = q_minus[0] equals theta+ = q_minus[4] = {q_minus[0]}: no step"
+            )
         M = interior.shape[1] + 2
         lib = kw.pop("library", None) or load_library(kw.get("model", "rabbit"))
         beta = lib[f"rabbit_gait_m{M}_invariant"](q_minus, interior)[0]
@@ -198,7 +210,7 @@ class Gait:
     def speed_characterization(self, beta_c) -> tuple[float, np.ndarray, np.ndarray]:
         """(F, dF/dbeta_c (2,), beta) at beta_c around this gait (eq. 30's Jacobian)."""
         F, jac, beta = self._speed_char(beta_c, self.beta)
-        return float(F[0][0]), jac.ravel(), beta
+        return float(F[0]), jac.ravel(), beta
 
     def orbit(self) -> dict[str, np.ndarray]:
         """Per-node arrays on the orbit: sigma, theta, theta_dot, foot_y, fx, fy, torque."""

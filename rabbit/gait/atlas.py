@@ -86,9 +86,10 @@ class Atlas:
 
 
 def sweep(
-    gait: Gait, torso: np.ndarray, step: np.ndarray, limits: Limits = Limits(), progress=None
+    gait: Gait, torso: np.ndarray, step: np.ndarray, limits: Limits | None = None, progress=None
 ) -> Atlas:
     """Evaluate speed and margins of the characterized gait at every (torso, step) pair."""
+    limits = limits or Limits()
     nominal = gait.nominal_characterization()
     speed = np.full((len(torso), len(step)), np.nan)
     valid = np.zeros_like(speed, dtype=bool)

@@ -1,0 +1,141 @@
+"""High-level adaptive deforming law and critic agent (paper eq. 28-32, SPEC section 7).
+
+    e = F(beta(beta_c)) - v_des,   S_H = e + alpha1 int e dt
+    dbeta_c/dt = (dF/dbeta_c)^+ (dv_des/dt - alpha1 e - alpha2 S_H)      (eq. 30)
+
+F is the model's prediction ("recommended speed"); the law never measures the walked
+speed. Only the active knobs of beta_c move (pseudo-inverse over them). beta_c never leaves
+the region where the orbit is valid: a step that would leave it is shortened by bisection
+to the border (saturation, with anti-windup: the integral is frozen).
+
+Critic (eq. 31-32): e_psi = ||(y, dy)||,
+    u_psi = 1 if (d e_psi/dt > rate_band and e_psi > error_floor) or e_psi > E_max else 0
+    dpsi/dt = -(1/delta_l)(1 - u_psi) psi + delta_m u_psi (1 - psi)
+with d e_psi/dt low-pass filtered (time constant filter_time): near convergence the raw
+sign of d e_psi/dt is ripple and switches hundreds of times per step (SPEC section 9).
+Rules: psi > 0.6: alpha = 0.01; 0.35 < psi < 0.55: hold while dpsi/dt < 0, decrease while
+dpsi/dt > 0; psi < 0.2: increase toward (never above) the nominal. Decrease:
+d alpha/dt = -decrease * alpha, floored at alpha_min (without a floor the rates decay to
+zero and the speed freezes, SPEC section 9); increase: d alpha/dt = +increase.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .gait import Gait
+from .scenario import KNOBS, Critic, HighLevel
+
+
+@dataclass
+class CriticState:
+    psi: float = 0.0
+    e_prev: float | None = None
+    rate: float = 0.0  # filtered d e_psi / dt [1/s]
+    u_psi: int = 0
+    dpsi: float = 0.0
+
+
+class CriticAgent:
+    """Observes the low level's tracking error and schedules alpha1, alpha2."""
+
+    def __init__(self, params: Critic, alpha_nominal: tuple[float, float]):
+        self.p = params
+        self.alpha_nominal = np.array(alpha_nominal, dtype=float)
+        self.alpha = self.alpha_nominal.copy()
+        self.s = CriticState()
+
+    def update(self, error_norm: float, dt: float) -> None:
+        """Advance psi and the rules by dt given e_psi = ||(y, dy)||."""
+        p, s = self.p, self.s
+        if s.e_prev is not None:
+            raw = (error_norm - s.e_prev) / dt
+            a = dt / (p.filter_time + dt)
+            s.rate += a * (raw - s.rate)
+        s.e_prev = error_norm
+        if not p.enabled:
+            return
+        rising = s.rate > p.rate_band and error_norm > p.error_floor
+        s.u_psi = 1 if (rising or error_norm > p.E_max) else 0
+        s.dpsi = -(1.0 / p.delta_l) * (1 - s.u_psi) * s.psi + p.delta_m * s.u_psi * (1 - s.psi)
+        s.psi = min(max(s.psi + dt * s.dpsi, 0.0), 1.0)
+        if s.psi > 0.6:
+            self.alpha[:] = 0.01
+        elif 0.35 < s.psi < 0.55:
+            if s.dpsi > 0:
+                self.alpha = np.maximum(self.alpha * (1 - p.decrease * dt), p.alpha_min)
+        elif s.psi < 0.2:
+            self.alpha = np.minimum(self.alpha + p.increase * dt, self.alpha_nominal)
+
+
+@dataclass
+class HighLevelState:
+    beta_c: np.ndarray  # (torso angle at impact [rad], step length [m])
+    integral: float = 0.0  # int e dt [m]
+    speed: float = math.nan  # F(beta(beta_c)) [m/s]
+    speed_next: float = math.nan
+    saturated: bool = False
+    saturation_events: int = 0
+
+
+class AdaptiveDeforming:
+    """eq. 28-30 on the characterization map around a nominal gait, kept in the valid region."""
+
+    def __init__(self, nominal: Gait, knobs: tuple[str, ...], params: HighLevel):
+        self.nominal = nominal
+        self.p = params
+        self.active = np.array([KNOBS.index(k) for k in knobs])
+        self.state = HighLevelState(nominal.nominal_characterization().copy())
+        self.beta = nominal.characterize(self.state.beta_c)
+        self.state.speed, self._jac, _ = nominal.speed_characterization(self.state.beta_c)
+        self.state.speed_next = self.state.speed
+
+    def valid(self, beta_c: np.ndarray) -> bool:
+        return self.nominal.from_characterization(beta_c).margins().valid
+
+    def update(
+        self, v_des: float, dv_des: float, alpha: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Advance beta_c over the next dt (eq. 30, explicit Euler).
+
+        Returns (beta now, dbeta/dt): the low level moves beta linearly from beta(beta_c(t))
+        to beta(beta_c(t + dt)) over the interval, so each update starts exactly invariant.
+        """
+        st = self.state
+        e = st.speed - v_des
+        s_h = e + alpha[0] * st.integral
+        J = self._jac[self.active]
+        rate = np.zeros(2)
+        rate[self.active] = np.linalg.pinv(J[None, :]).ravel() * (
+            dv_des - alpha[0] * e - alpha[1] * s_h
+        )
+        target = st.beta_c + dt * rate
+        fraction = 1.0
+        if not self.valid(target):
+            lo, hi = 0.0, 1.0
+            for _ in range(self.p.saturation_bisections):
+                mid = 0.5 * (lo + hi)
+                if self.valid(st.beta_c + mid * dt * rate):
+                    lo = mid
+                else:
+                    hi = mid
+            fraction = lo
+            target = st.beta_c + fraction * dt * rate
+        was = st.saturated
+        st.saturated = fraction < 1.0
+        if st.saturated and not was:
+            st.saturation_events += 1
+        if not st.saturated:
+            st.integral += e * dt
+        beta_now = self.beta
+        st.speed_next, self._jac, beta_new = self.nominal.speed_characterization(target)
+        st.beta_c = target
+        self.beta = beta_new
+        return beta_now, (beta_new - beta_now) / dt
+
+    def advance(self) -> None:
+        """The interval of the last update has elapsed: F now refers to the new beta_c."""
+        self.state.speed = self.state.speed_next

@@ -1,0 +1,294 @@
+"""Scenarios as TOML files: demand, knobs, controller settings, disturbance, actuator limits.
+
+Built-in scenarios live in rabbit/scenarios/NAME.toml (paper-step, paper-sine,
+paper-disturbance, SPEC section 8); any other file can be given by path. Every key is
+validated on load; errors name the file, the key and the problem.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+KNOBS = ("torso", "step_length")
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed, incomplete or out of range."""
+
+
+@dataclass(frozen=True)
+class Demand:
+    """Desired average speed as a function of the continuous step coordinate s = i + sigma.
+
+    kind "steps": `initial` [m/s], then each (after_step, speed) of `changes` applies from
+    step index after_step on (0-based: "1.8 after step 15" = from the 16th step).
+    kind "sine": mean + amplitude sin(2 pi s / period) (period in steps).
+    """
+
+    kind: str = "steps"
+    initial: float = 1.0
+    changes: tuple[tuple[int, float], ...] = ()
+    mean: float = 1.0
+    amplitude: float = 0.0
+    period: float = 30.0
+
+    def value(self, s: float) -> float:
+        if self.kind == "sine":
+            return self.mean + self.amplitude * math.sin(2.0 * math.pi * s / self.period)
+        v = self.initial
+        for after, speed in self.changes:
+            if s >= after:
+                v = speed
+        return v
+
+    def derivative(self, s: float) -> float:
+        """dv/ds [m/s per step] (0 between the jumps of a step demand)."""
+        if self.kind == "sine":
+            w = 2.0 * math.pi / self.period
+            return self.amplitude * w * math.cos(w * s)
+        return 0.0
+
+    def of_step(self, i: int) -> float:
+        """The demand of step i (its middle for a sine)."""
+        return self.value(i + 0.5) if self.kind == "sine" else self.value(float(i))
+
+
+@dataclass(frozen=True)
+class HighLevel:
+    """Adaptive deforming law (eq. 28-30): alpha1, alpha2 nominal [1/s]; update period [s]."""
+
+    alpha1: float = 0.3
+    alpha2: float = 0.3
+    update_period: float = 0.01
+    saturation_bisections: int = 12
+
+
+@dataclass(frozen=True)
+class Critic:
+    """Critic agent (eq. 31-32) and its rules (SPEC section 7); see rabbit.high_level.
+
+    E_max: bound on ||(y, dy)|| (rad, rad/s); rate_band [1/s] and error_floor: dead band of
+    the d||e||/dt > 0 test; filter_time [s]: low-pass of d||e||/dt; delta_l [s], delta_m
+    [1/s]; decrease [1/s]: relative decrease rate of alpha; increase [1/s^2]: increase rate;
+    alpha_min: floor of the decrease rule.
+    """
+
+    enabled: bool = True
+    E_max: float = 0.05
+    rate_band: float = 0.05
+    error_floor: float = 0.005
+    filter_time: float = 0.01
+    delta_l: float = 0.5
+    delta_m: float = 2.0
+    decrease: float = 2.0
+    increase: float = 0.5
+    alpha_min: float = 0.05
+
+
+@dataclass(frozen=True)
+class LowLevel:
+    """FLBS and integrator options (rabbit.hybrid.HybridOptions); gains from paper Table 1."""
+
+    dt: float = 1e-3
+    substeps: int = 1
+    eps: float = 0.1
+    reinit_u_at_impact: bool = True
+    k: tuple[float, ...] = (75.0, 75.0, 75.0, 75.0)
+    lambda1: tuple[float, ...] = (90.0, 90.0, 90.0, 150.0)
+    lambda2: tuple[float, ...] = (150.0, 150.0, 300.0, 300.0)
+    lambda3: tuple[float, ...] = (75.0, 75.0, 75.0, 150.0)
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Joint-torque pulses unknown to the controller: `amplitude` [N m] times `joints` (4
+    weights) during the first `share` of each step's predicted duration, for `n_steps` steps
+    from step index `first_step`."""
+
+    amplitude: float = 0.0
+    joints: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
+    share: float = 0.2
+    first_step: int = 0
+    n_steps: int = 0
+
+    def active_in(self, i: int) -> bool:
+        return self.amplitude != 0.0 and self.first_step <= i < self.first_step + self.n_steps
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str = ""
+    gait: str = "paper"
+    steps: int = 30
+    knobs: tuple[str, ...] = ("torso",)
+    demand: Demand = field(default_factory=Demand)
+    high_level: HighLevel = field(default_factory=HighLevel)
+    critic: Critic = field(default_factory=Critic)
+    low_level: LowLevel = field(default_factory=LowLevel)
+    disturbance: Disturbance | None = None
+    torque_limit: float | None = None  # actuator saturation [N m]; None: off (the paper)
+    source: str = ""
+
+
+_TABLES = {
+    "demand": Demand,
+    "high_level": HighLevel,
+    "critic": Critic,
+    "low_level": LowLevel,
+    "disturbance": Disturbance,
+}
+_TOP = ("name", "description", "gait", "steps", "knobs", "torque_limit", *_TABLES)
+
+
+def _err(path, key, problem) -> ScenarioError:
+    return ScenarioError(f"{path}: key '{key}': {problem}")
+
+
+def _finite(path, key, v, *, positive=False, nonneg=False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _err(path, key, f"must be a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise _err(path, key, f"must be finite, got {v}")
+    if positive and v <= 0:
+        raise _err(path, key, f"must be > 0, got {v}")
+    if nonneg and v < 0:
+        raise _err(path, key, f"must be >= 0, got {v}")
+    return v
+
+
+def _integer(path, key, v, *, minimum=0) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise _err(path, key, f"must be an integer, got {v!r}")
+    if v < minimum:
+        raise _err(path, key, f"must be >= {minimum}, got {v}")
+    return v
+
+
+def _table(path, name, cls, raw):
+    if not isinstance(raw, dict):
+        raise _err(path, name, "must be a table")
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(raw) - set(known))
+    if unknown:
+        raise _err(path, f"{name}.{unknown[0]}", f"unknown key; {name} takes {', '.join(known)}")
+    out = {}
+    for k, v in raw.items():
+        key = f"{name}.{k}"
+        default = getattr(cls(), k)
+        if isinstance(default, bool):
+            if not isinstance(v, bool):
+                raise _err(path, key, f"must be true or false, got {v!r}")
+            out[k] = v
+        elif isinstance(default, str):
+            if not isinstance(v, str):
+                raise _err(path, key, f"must be a string, got {v!r}")
+            out[k] = v
+        elif k == "changes":
+            if not isinstance(v, list):
+                raise _err(path, key, "must be a list of [after_step, speed] pairs")
+            pairs = []
+            for item in v:
+                if not (isinstance(item, list) and len(item) == 2):
+                    raise _err(path, key, f"each change must be [after_step, speed], got {item!r}")
+                pairs.append(
+                    (_integer(path, key, item[0]), _finite(path, key, item[1], positive=True))
+                )
+            out[k] = tuple(pairs)
+        elif isinstance(default, tuple):
+            if not (isinstance(v, list) and len(v) == 4):
+                raise _err(path, key, f"must be a list of 4 numbers, got {v!r}")
+            nonneg = name == "disturbance"
+            out[k] = tuple(_finite(path, key, x, positive=not nonneg) for x in v)
+        elif isinstance(default, int):
+            out[k] = _integer(path, key, v, minimum=1 if k == "substeps" else 0)
+        else:
+            signed = k in ("amplitude",)
+            out[k] = _finite(
+                path,
+                key,
+                v,
+                positive=not signed and k not in ("error_floor", "rate_band"),
+                nonneg=k in ("error_floor", "rate_band"),
+            )
+    obj = cls(**out)
+    _check_table(path, name, obj)
+    return obj
+
+
+def _check_table(path, name, obj) -> None:
+    if isinstance(obj, Demand):
+        if obj.kind not in ("steps", "sine"):
+            raise _err(path, "demand.kind", f"must be 'steps' or 'sine', got {obj.kind!r}")
+        if obj.kind == "sine" and obj.mean - abs(obj.amplitude) <= 0:
+            raise _err(path, "demand.amplitude", "the demanded speed must stay > 0")
+    if isinstance(obj, Disturbance) and not 0 < obj.share <= 1:
+        raise _err(path, "disturbance.share", f"must be in (0, 1], got {obj.share}")
+    if isinstance(obj, Critic) and not obj.alpha_min > 0:
+        raise _err(path, "critic.alpha_min", "must be > 0")
+    if isinstance(obj, LowLevel) and obj.substeps > 16:
+        raise _err(path, "low_level.substeps", f"must be <= 16, got {obj.substeps}")
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or len(p.parts) > 1:
+        if not p.is_file():
+            raise ScenarioError(f"scenario file {p}: no such file")
+        return p
+    builtin = SCENARIOS_DIR / f"{name_or_path}.toml"
+    if not builtin.is_file():
+        known = ", ".join(sorted(q.stem for q in SCENARIOS_DIR.glob("*.toml")))
+        raise ScenarioError(
+            f"unknown scenario {str(name_or_path)!r}: built-in scenarios are "
+            f"{known}, or pass a path to a .toml file"
+        )
+    return builtin
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario (built-in name or TOML path)."""
+    path = resolve_scenario_path(name_or_path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    unknown = sorted(set(raw) - set(_TOP))
+    if unknown:
+        raise _err(path, unknown[0], f"unknown key; a scenario takes {', '.join(_TOP)}")
+    if "name" not in raw or not isinstance(raw["name"], str) or not raw["name"]:
+        raise _err(path, "name", "missing or not a non-empty string")
+    kw: dict = {"name": raw["name"], "source": str(path)}
+    for key in ("description", "gait"):
+        if key in raw:
+            if not isinstance(raw[key], str):
+                raise _err(path, key, f"must be a string, got {raw[key]!r}")
+            kw[key] = raw[key]
+    if "steps" in raw:
+        kw["steps"] = _integer(path, "steps", raw["steps"], minimum=1)
+    if "knobs" in raw:
+        knobs = raw["knobs"]
+        if not (
+            isinstance(knobs, list)
+            and 1 <= len(knobs) <= 2
+            and all(k in KNOBS for k in knobs)
+            and len(set(knobs)) == len(knobs)
+        ):
+            raise _err(path, "knobs", f"must be 1 or 2 of {KNOBS}, got {knobs!r}")
+        kw["knobs"] = tuple(knobs)
+    if "torque_limit" in raw:
+        kw["torque_limit"] = _finite(path, "torque_limit", raw["torque_limit"], positive=True)
+    for name, cls in _TABLES.items():
+        if name in raw:
+            kw[name] = _table(path, name, cls, raw[name])
+    return Scenario(**kw)

@@ -1,0 +1,365 @@
+"""python -m rabbit.simulate: a scenario of the paper (or a user file) in closed loop.
+
+    python -m rabbit.simulate --scenario paper-step --out out/step [--steps N] [--gait NAME]
+
+The low level (FLBS, impacts) runs in generated C through rabbit.hybrid; the high level
+(adaptive deforming, eq. 28-30) and the critic (eq. 31-32) run in Python every
+`high_level.update_period` seconds (default 10 ms) and every tick respectively. Writes
+DIR/steps.csv, DIR/trajectory.npz, DIR/summary.json, the figures and an animation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .gait import Gait, UnknownGaitError
+from .gait.atlas import sweep
+from .high_level import AdaptiveDeforming, CriticAgent
+from .hybrid import FLBSGains, HybridOptions, HybridSimulator, post_impact_orbit_state
+from .results import RunResults, format_summary, summarize, write_all
+from .scenario import KNOBS, Scenario, ScenarioError, load_scenario
+
+
+@dataclass
+class _Log:
+    """Per-tick and per-step records kept by the hook."""
+
+    t: list = field(default_factory=list)
+    beta_c: list = field(default_factory=list)
+    psi: list = field(default_factory=list)
+    alpha: list = field(default_factory=list)
+    v_des: list = field(default_factory=list)
+    tau: list = field(default_factory=list)
+    y_norm: list = field(default_factory=list)
+    per_step: list = field(default_factory=list)
+
+
+def reachable_range(gait: Gait, knobs: tuple[str, ...], n: int = 25) -> dict:
+    """Speed range of the valid region around the nominal (atlas sweep over the knobs)."""
+    bc = gait.nominal_characterization()
+    torso = bc[0] + np.linspace(-0.6, 0.6, 2 * n + 1)
+    if knobs == ("torso",):
+        at = sweep(gait, torso, np.array([bc[1]]))
+        r = at.torso_only()
+        return {"knobs": list(knobs), **r}
+    steps = bc[1] + np.linspace(-0.3, 0.3, 2 * n + 1)
+    if "torso" not in knobs:
+        torso = np.array([bc[0]])
+    at = sweep(gait, torso, steps[steps > 0.15])
+    return {"knobs": list(knobs), **at.both()}
+
+
+class _Controller:
+    """The hook: critic every tick, high level every update period, disturbance pulses."""
+
+    def __init__(self, sc: Scenario, gait: Gait, dt: float, reachable: dict, log_fn):
+        self.sc, self.gait, self.dt = sc, gait, dt
+        self.hl = AdaptiveDeforming(gait, sc.knobs, sc.high_level)
+        self.critic = CriticAgent(sc.critic, (sc.high_level.alpha1, sc.high_level.alpha2))
+        self.every = max(1, round(sc.high_level.update_period / dt))
+        self.k = 0
+        self.step = 0
+        self.log = _Log()
+        self.reachable = reachable
+        self.say = log_fn
+        self.step_saturated = False
+        self.step_disturbed = False
+        self.t_pred = gait.hzd()["step_time"]
+        self.warned_segment = None
+
+    def _phase(self, tick) -> float:
+        beta = self.hl.beta
+        M = beta.shape[1] - 1
+        th_p, th_m = beta[3, M], beta[3, 0]
+        s = (tick.x[0] - th_p) / (th_m - th_p)
+        return min(max(s, 0.0), 1.0), tick.x[5] / (th_m - th_p)
+
+    def __call__(self, tick, cmd) -> None:
+        if tick.step != self.step:
+            self._close_step(tick)
+        e_psi = math.sqrt(float(tick.y @ tick.y + tick.dy @ tick.dy))
+        self.critic.update(e_psi, self.dt)
+        sigma, dsigma = self._phase(tick)
+        s = tick.step + sigma
+        demand = self.sc.demand
+        v_des = demand.value(s)
+        if self.k % self.every == 0:
+            if self.k:
+                self.hl.advance()
+            beta_now, dbeta = self.hl.update(
+                v_des, demand.derivative(s) * dsigma, self.critic.alpha, self.every * self.dt
+            )
+            cmd.beta[...] = beta_now
+            cmd.dbeta[...] = dbeta
+            self.step_saturated |= self.hl.state.saturated
+            if self.hl.state.saturated:
+                self._warn_saturation(tick.step, v_des)
+        self.k += 1
+        d = self.sc.disturbance
+        on = (
+            d is not None
+            and d.active_in(tick.step)
+            and (tick.t - tick.t_step_start < d.share * self.t_pred)
+        )
+        cmd.tau_dist[...] = d.amplitude * np.asarray(d.joints) if on else 0.0
+        self.step_disturbed |= on
+        lg = self.log
+        lg.t.append(tick.t)
+        lg.beta_c.append(self.hl.state.beta_c.copy())
+        lg.psi.append(self.critic.s.psi)
+        lg.alpha.append(self.critic.alpha.copy())
+        lg.v_des.append(v_des)
+        lg.tau.append(cmd.tau_dist.copy())
+        lg.y_norm.append(e_psi)
+
+    def _warn_saturation(self, step: int, v_des: float) -> None:
+        seg = (self.sc.demand.kind, round(v_des, 3)) if self.sc.demand.kind == "steps" else step
+        if self.warned_segment == seg or self.sc.demand.kind != "steps":
+            return
+        self.warned_segment = seg
+        r = self.reachable
+        self.say(
+            f"\nstep {step}: demand {v_des:.3f} m/s is outside the valid region reachable "
+            f"with {'+'.join(self.sc.knobs)} (about {r['speed_min']:.3f}-"
+            f"{r['speed_max']:.3f} m/s): holding beta_c at the border, "
+            f"F = {self.hl.state.speed:.4f} m/s"
+        )
+
+    def _close_step(self, tick) -> None:
+        st = self.hl.state
+        self.log.per_step.append(
+            {
+                "v_desired": self.sc.demand.of_step(self.step),
+                "v_recommended": st.speed,
+                "torso": float(st.beta_c[0]),
+                "step_length_c": float(st.beta_c[1]),
+                "psi": self.critic.s.psi,
+                "alpha1": float(self.critic.alpha[0]),
+                "alpha2": float(self.critic.alpha[1]),
+                "saturated": int(self.step_saturated),
+                "disturbed": int(self.step_disturbed),
+            }
+        )
+        self.step = tick.step
+        self.step_saturated = st.saturated
+        self.step_disturbed = False
+        self.t_pred = Gait(self.hl.beta, library=self.gait.library).hzd()["step_time"]
+
+
+def _progress(i: int, n: int, v: float, v_des: float, width: int = 30) -> str:
+    done = int(width * i / max(n, 1))
+    return (
+        f"\r[{'#' * done}{'.' * (width - done)}] step {i:4d}/{n}  "
+        f"v = {v:6.3f} m/s  demand = {v_des:6.3f} m/s"
+    )
+
+
+def simulate(
+    scenario: str | Path | Scenario = "paper-step",
+    *,
+    gait: str | None = None,
+    steps: int | None = None,
+    out: Path | None = None,
+    progress: bool = True,
+    figures: bool = True,
+    animation: bool = True,
+) -> dict:
+    """Run a scenario; write its files into `out` (if given); return the summary dict."""
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    n_steps = steps if steps is not None else sc.steps
+    if n_steps < 1:
+        raise ScenarioError(f"--steps must be >= 1, got {n_steps}")
+    g = Gait.load(gait or sc.gait)
+    say = (lambda m: print(m, file=sys.stderr, flush=True)) if progress else (lambda m: None)
+    ll = sc.low_level
+    options = HybridOptions(
+        dt=ll.dt,
+        substeps=ll.substeps,
+        eps=ll.eps,
+        reinit_u_at_impact=ll.reinit_u_at_impact,
+        gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
+    )
+    sim = HybridSimulator(g.M, options, library=g.library)
+    reachable = reachable_range(g, sc.knobs)
+    say(
+        f"rabbit: scenario {sc.name} on gait '{g.name}' (M = {g.M}), knobs "
+        f"{'+'.join(sc.knobs)}, {n_steps} steps; reachable {reachable['speed_min']:.3f}-"
+        f"{reachable['speed_max']:.3f} m/s"
+    )
+    ctl = _Controller(sc, g, ll.dt, reachable, say)
+    q0, dq0 = post_impact_orbit_state(g.library, g.beta)
+    x0 = sim.initial_state(q0, dq0, g.beta)
+    start = time.perf_counter()
+    done = {"n": 0}
+
+    def hook(tick, cmd):
+        ctl(tick, cmd)
+        if progress and tick.step != done["n"]:
+            done["n"] = tick.step
+            print(
+                _progress(
+                    tick.step,
+                    n_steps,
+                    ctl.log.per_step[-1]["v_recommended"],
+                    ctl.sc.demand.of_step(tick.step),
+                ),
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    result = sim.run(x0, g.beta, n_steps=n_steps, hook=hook)
+    wall = time.perf_counter() - start
+    if progress:
+        print(file=sys.stderr)
+    ctl._close_step(type("T", (), {"step": len(result.steps)})())
+    res = _collect(sc, g, ctl, result, reachable, wall)
+    if result.fall is not None:
+        f = result.fall
+        say(
+            f"rabbit: the robot fell at t = {f.time:.3f} s in step {f.step}: {f.cause} "
+            f"({f.detail}); results up to the fall are written"
+        )
+    summary = write_all(res, out) if out is not None else summarize(res)
+    if out is not None and figures:
+        _figures(out, say, animation)
+    say(format_summary(summary))
+    return summary
+
+
+def _collect(
+    sc: Scenario, g: Gait, ctl: _Controller, result, reachable: dict, wall: float
+) -> RunResults:
+    rows = []
+    for rec, extra in zip(result.steps, ctl.log.per_step):
+        rows.append(
+            {
+                "step": rec.index,
+                "t_start": rec.t_start,
+                "t_impact": rec.t_impact,
+                "step_length": rec.step_length,
+                "v_actual": rec.average_speed,
+                **extra,
+                "peak_abs_u": rec.peak_abs_u,
+                "min_normal_force": rec.min_normal_force,
+                "max_friction_ratio": rec.max_friction_ratio,
+            }
+        )
+    tr = result.trajectory
+    n = len(tr.t)
+    lg = ctl.log
+
+    def pad(values, width=None):
+        arr = np.array(values, dtype=float)
+        if len(arr) == 0:
+            arr = np.zeros((0,) if width is None else (0, width))
+        if len(arr) < n:
+            last = arr[-1:] if len(arr) else np.zeros((1,) + arr.shape[1:])
+            arr = np.concatenate([arr, np.repeat(last, n - len(arr), axis=0)])
+        return arr[:n]
+
+    stance_x = np.zeros(n)
+    offset, k = 0.0, 0
+    impacts = [(r.t_impact, r.step_length) for r in result.steps]
+    for i, t in enumerate(tr.t):
+        while k < len(impacts) and t >= impacts[k][0] - 1e-12:
+            offset += impacts[k][1]
+            k += 1
+        stance_x[i] = offset
+    trajectory = {
+        "t": np.asarray(tr.t),
+        "q": tr.q,
+        "dq": tr.dq,
+        "u": tr.u,
+        "step": np.asarray(tr.step),
+        "beta_c": pad(lg.beta_c, 2),
+        "psi": pad(lg.psi),
+        "alpha": pad(lg.alpha, 2),
+        "v_desired": pad(lg.v_des),
+        "tau_dist": pad(lg.tau, 4),
+        "y_norm": pad(lg.y_norm),
+        "stance_foot_x": stance_x,
+    }
+    fall = None
+    if result.fall is not None:
+        f = result.fall
+        fall = {"time": f.time, "step": f.step, "cause": f.cause, "detail": f.detail}
+    d = sc.disturbance
+    return RunResults(
+        scenario=sc.name,
+        gait=g.name,
+        knobs=sc.knobs,
+        steps=rows,
+        trajectory=trajectory,
+        reachable=reachable,
+        fall=fall,
+        wall_time=wall,
+        simulated_time=float(tr.t[-1] - tr.t[0]) if n else 0.0,
+        demand_kind=sc.demand.kind,
+        demand_changes=[list(c) for c in sc.demand.changes],
+        disturbance=None
+        if d is None
+        else {
+            "first_step": d.first_step,
+            "n_steps": d.n_steps,
+            "share": d.share,
+            "amplitude": d.amplitude,
+        },
+        notes=[f"knobs available: {', '.join(KNOBS)}"],
+    )
+
+
+def _figures(out: Path, say, animation: bool) -> None:
+    try:
+        from . import plots
+    except ImportError as exc:  # pragma: no cover - plots ship with the package
+        say(f"rabbit: figures skipped ({exc})")
+        return
+    paths = plots.plot_all(out)
+    if animation:
+        from .animation import animate
+
+        paths.append(animate(out))
+    say("rabbit: figures: " + ", ".join(str(p) for p in paths))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m rabbit.simulate",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--scenario", default="paper-step", help="built-in name or TOML path")
+    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("--steps", type=int, default=None, help="override the number of steps")
+    parser.add_argument("--gait", default=None, help="nominal gait (paper, low-torque, path)")
+    parser.add_argument("--no-figures", action="store_true")
+    parser.add_argument("--no-animation", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    try:
+        summary = simulate(
+            args.scenario,
+            gait=args.gait,
+            steps=args.steps,
+            out=args.out,
+            progress=not args.quiet,
+            figures=not args.no_figures,
+            animation=not args.no_animation,
+        )
+    except (ScenarioError, UnknownGaitError) as exc:
+        print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+        return 2
+    print(f"results in {args.out}/ (steps.csv, trajectory.npz, summary.json, figures)")
+    return 1 if summary["fell"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""Closed-loop scenarios through rabbit.simulate: tracking, scenarios, reachability, files."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from rabbit.gait import Gait
+from rabbit.scenario import Demand, Scenario, load_scenario
+from rabbit.simulate import simulate
+
+
+def _run(sc: Scenario, tmp_path, **kw):
+    summary = simulate(sc, out=tmp_path, progress=False, figures=False, **kw)
+    with (tmp_path / "steps.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    traj = dict(np.load(tmp_path / "trajectory.npz"))
+    return summary, rows, traj
+
+
+def _constant(name: str, v: float, steps: int, gait: str = "paper", **kw) -> Scenario:
+    return Scenario(name=name, gait=gait, steps=steps, demand=Demand(kind="steps", initial=v), **kw)
+
+
+def test_constant_nominal_demand_tracks_the_speed_map(tmp_path):
+    gait = Gait.load("paper")
+    F = gait.speed()
+    summary, rows, _ = _run(_constant("hold", F, 20), tmp_path)
+    assert not summary["fell"] and len(rows) == 20
+    v = np.array([float(r["v_actual"]) for r in rows])
+    assert np.max(np.abs(v - F)) < 1e-4, v - F
+
+
+def _swing_foot(q, p):
+    e = lambda a: np.stack([-np.cos(a), np.sin(a)], axis=-1)  # noqa: E731
+    hip = p.tibia.length * e(q[:, 0]) + p.femur.length * e(q[:, 1])
+    return hip - p.femur.length * e(q[:, 3]) - p.tibia.length * e(q[:, 4])
+
+
+def _recomputed_speeds(traj, p) -> np.ndarray:
+    """Step length and time from the samples: the swing foot extrapolated to y = 0."""
+    t, q, dq, step = traj["t"], traj["q"], traj["dq"], traj["step"]
+    foot = _swing_foot(q, p)
+    h = 1e-7
+    foot_next = _swing_foot(q + h * dq, p)
+    vel = (foot_next - foot) / h
+    change = np.flatnonzero(np.diff(step) != 0)
+    t_imp, length = [], []
+    for k in change:
+        dt = -foot[k, 1] / vel[k, 1]
+        t_imp.append(t[k] + dt)
+        length.append(foot[k, 0] + vel[k, 0] * dt)
+    t_imp = np.array(t_imp)
+    starts = np.concatenate([[t[0]], t_imp[:-1]])
+    return np.array(length) / (t_imp - starts)
+
+
+def _shortened(name: str, steps: int) -> Scenario:
+    sc = load_scenario(name)
+    if sc.disturbance is not None:
+        sc = dataclasses.replace(
+            sc, disturbance=dataclasses.replace(sc.disturbance, first_step=3, n_steps=6)
+        )
+    return dataclasses.replace(sc, steps=steps)
+
+
+@pytest.mark.parametrize("name", ["paper-step", "paper-sine", "paper-disturbance"])
+def test_paper_scenarios_walk_and_files_agree(name, tmp_path):
+    from codegen.params import load_model
+
+    sc = _shortened(name, 20 if name == "paper-step" else 12)
+    summary, rows, traj = _run(sc, tmp_path)
+    assert not summary["fell"], summary["fall"]
+    assert len(rows) == sc.steps
+    v = np.array([float(r["v_actual"]) for r in rows])
+    v_traj = _recomputed_speeds(traj, load_model("rabbit"))
+    np.testing.assert_allclose(v_traj, v, rtol=1e-4)
+    gait = Gait.load(sc.gait)
+    for r in rows:
+        bc = [float(r["torso"]), float(r["step_length_c"])]
+        assert gait.from_characterization(bc).margins().valid, bc
+    for bc in traj["beta_c"][::50]:
+        assert gait.from_characterization(bc).margins().valid, bc
+    if sc.disturbance is not None:
+        disturbed = [int(r["disturbed"]) for r in rows]
+        assert disturbed[3:9] == [1] * 6 and sum(disturbed) == 6
+        assert np.abs(traj["tau_dist"]).max() == pytest.approx(100.0)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["steps_completed"] == sc.steps
+
+
+def test_reachable_step_demand_settles(tmp_path):
+    sc = Scenario(
+        name="up",
+        gait="low-torque",
+        steps=45,
+        demand=Demand(kind="steps", initial=1.0, changes=((3, 1.2),)),
+    )
+    summary, rows, _ = _run(sc, tmp_path)
+    seg = summary["segments"][1]
+    assert seg["reachable"] and seg["demand"] == 1.2
+    assert seg["steps_to_settle"] is not None and seg["steps_to_settle"] <= 35, seg
+    v = np.array([float(r["v_actual"]) for r in rows])
+    assert np.all(np.abs(v[3 + seg["steps_to_settle"] :] - 1.2) <= 0.02 * 1.2)
+
+
+def test_unreachable_demand_saturates_and_keeps_walking(tmp_path, capsys):
+    sc = Scenario(
+        name="too-fast",
+        gait="paper",
+        steps=10,
+        demand=Demand(kind="steps", initial=1.0, changes=((2, 5.0),)),
+    )
+    summary = simulate(sc, out=tmp_path, progress=True, figures=False)
+    err = capsys.readouterr().err
+    assert "outside the valid region" in err and "5.000 m/s" in err
+    assert not summary["fell"] and summary["steps_completed"] == 10
+    seg = summary["segments"][1]
+    assert seg["reachable"] is False and seg["saturated_steps"] > 0
+    r = summary["reachable"]
+    assert r["speed_min"] < 1.0 < r["speed_max"] < 5.0
+    assert seg["settled_recommended"] == pytest.approx(seg["settled_speed"], rel=5e-3)
