@@ -42,7 +42,7 @@ from .params import ModelParams
 
 N_STATE = 14
 N_GAINS = 16
-N_OPTS = 1
+N_OPTS = 2
 N_SUBSTEPS_MAX = 16
 """Most RK4 substeps one call of rabbit_control_m<M>_step can take (a runtime input n)."""
 FOLD_BASE = 4
@@ -56,7 +56,10 @@ GAINS_DOC = (
     "rad/s^2 as in the paper, so the gains carry no single unit)"
 )
 TAU_DOC = "joint disturbance torques [N m], order of u; added to u in the plant, unknown to u"
-OPTS_DOC = "opts[0] = eps: boundary layer of tanh(S_L/eps); eps <= 0 selects sign(S_L)"
+OPTS_DOC = (
+    "opts[0] = eps: boundary layer of tanh(S_L/eps), eps <= 0 selects sign(S_L); "
+    "opts[1] = u_max [N m]: actuator saturation of the plant torque, <= 0 for none"
+)
 
 
 def dbeta_doc(M: int) -> str:
@@ -123,7 +126,9 @@ class FLBS:
         sgn = ca.if_else(eps > 0, ca.tanh(S / ca.fmax(eps, 1e-300)), ca.sign(S))
         rhs = -z2 - l3 * S - k * sgn - l2 * (ddy + l1 * dy) - l1 * ddy - dy - r3
         du = ca.solve(LgLfy, rhs)
-        ddq = a + Dinv_B @ tau  # the plant: u + tau_dist
+        u_max = self.opts[1]
+        u_plant = ca.if_else(u_max > 0, ca.fmin(ca.fmax(u, -u_max), u_max), u)
+        ddq = Dinv_B @ (u_plant + tau) - Dinv_h  # the plant: saturated u + tau_dist
         self.dx = ca.vertcat(dq, ddq, du)
 
         V = 0.5 * (ca.sumsqr(z1) + ca.sumsqr(z2) + ca.sumsqr(S))
@@ -235,7 +240,7 @@ def add_control_functions(mod: CModule, M: int, p: ModelParams) -> None:
     monitor = mod.add(
         f"{pre}_monitor",
         "Guard, stance reaction and tracking errors at a closed-loop state (fall detection).",
-        [xi, *common, taui],
+        [xi, *common, taui, optsi],
         monitor_outs,
     )
 
@@ -254,7 +259,7 @@ def add_control_functions(mod: CModule, M: int, p: ModelParams) -> None:
     acc = loop(ca.vertcat(x, 0), beta, dbeta, gains, tau, opts, h, n_used)
     x_next = acc[:N_STATE, N_SUBSTEPS_MAX - 1]
     beta_next = beta + dbeta * dt
-    mon = monitor(x_next, beta_next, dbeta, gains, tau)
+    mon = monitor(x_next, beta_next, dbeta, gains, tau, opts)
     f = ca.Function(
         f"{pre}_step",
         [x, beta, dbeta, gains, tau, opts, dt, n],

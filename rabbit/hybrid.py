@@ -82,7 +82,9 @@ class HybridOptions:
     dt: control tick [s]; substeps: RK4 substeps per tick (1..16); eps: boundary layer of
     tanh(S_L / eps) (eps <= 0: sign(S_L); default 0.1: sign() chatters in fixed-step RK4);
     reinit_u_at_impact: u+ = u_io(x+) (default) or keep u; event_tol: impact time [s];
-    fall thresholds: hip_min [m], theta_dot_min [rad/s], normal_force_min [N],
+    torque_limit [N m]: plant torques saturate at +-torque_limit (None: off, as in the
+    paper; the controller does not know it); fall thresholds: hip_min [m],
+    theta_dot_min [rad/s], normal_force_min [N],
     max_step_time [s], scuff_depth [m] (swing foot below the ground behind the stance foot;
     1 cm: the paper's +100 N m disturbance pushes the foot that just lifted off 1.6 mm into
     the ground on the paper gait, a scrape rather than a fall; see StepRecord.min_foot_y);
@@ -100,6 +102,7 @@ class HybridOptions:
     normal_force_min: float = 0.0
     max_step_time: float = 2.0
     scuff_depth: float = 0.01
+    torque_limit: float | None = None
     record_trajectory: bool = True
     raise_on_fall: bool = False
 
@@ -385,7 +388,8 @@ class HybridSimulator:
         self._vf = self.library[f"{pre}_vector_field"]
         self._impact = self.library["rabbit_impact_map"]
         self._gains = self.options.gains.as_vector()
-        self._opts = np.array([self.options.eps])
+        limit = self.options.torque_limit
+        self._opts = np.array([self.options.eps, 0.0 if limit is None else float(limit)])
 
     # ------------------------------------------------------------------ building blocks
 
@@ -415,7 +419,12 @@ class HybridSimulator:
     def monitor(self, x, beta, dbeta=None, tau_dist=None) -> _Monitor:
         """Guard, stance reaction, hip and tracking errors at x."""
         out = self._monitor(
-            x, beta, _or_zeros(dbeta, np.shape(beta)), self._gains, _or_zeros(tau_dist, (4,))
+            x,
+            beta,
+            _or_zeros(dbeta, np.shape(beta)),
+            self._gains,
+            _or_zeros(tau_dist, (4,)),
+            self._opts,
         )
         return _Monitor(*out[:7], float(out[7][0]))
 

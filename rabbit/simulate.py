@@ -185,6 +185,7 @@ def simulate(
         eps=ll.eps,
         reinit_u_at_impact=ll.reinit_u_at_impact,
         gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
+        torque_limit=sc.torque_limit,
     )
     sim = HybridSimulator(g.M, options, library=g.library)
     reachable = reachable_range(g, sc.knobs)

@@ -124,3 +124,17 @@ def test_unreachable_demand_saturates_and_keeps_walking(tmp_path, capsys):
     r = summary["reachable"]
     assert r["speed_min"] < 1.0 < r["speed_max"] < 5.0
     assert seg["settled_recommended"] == pytest.approx(seg["settled_speed"], rel=5e-3)
+
+
+def test_torque_saturation_acts_only_when_reached(tmp_path):
+    gait = Gait.load("low-torque")
+    peak = gait.margins().values["peak_torque"]
+    F = gait.speed()
+    runs = {}
+    for limit in (None, 2.0 * peak, 0.9 * peak):
+        sc = _constant("sat", F, 4, gait="low-torque", torque_limit=limit)
+        summary, rows, _ = _run(sc, tmp_path / str(limit))
+        assert not summary["fell"]
+        runs[limit] = np.array([float(r["v_actual"]) for r in rows])
+    np.testing.assert_array_equal(runs[None], runs[2.0 * peak])
+    assert np.max(np.abs(runs[0.9 * peak] - runs[None])) > 1e-5
