@@ -6,7 +6,12 @@
 F is the model's prediction ("recommended speed"); the law never measures the walked
 speed. Only the active knobs of beta_c move (pseudo-inverse over them). beta_c never leaves
 the region where the orbit is valid: a step that would leave it is shortened by bisection
-to the border (saturation, with anti-windup: the integral is frozen).
+to the border (saturation, with anti-windup: the integral is frozen). With two knobs, a
+minimum-norm step that hits the border is replaced by the single-knob step that goes
+furthest, so the law slides along a border that only one knob runs into. The
+pseudo-inverse is taken in scaled knobs beta_c / knob_scales (default 0.3 rad, 0.05 m):
+its minimum-norm choice depends on units, and in SI units it would move almost only the
+step length, whose valid range is ten times narrower than the torso angle's.
 
 Critic (eq. 31-32): e_psi = ||(y, dy)||,
     u_psi = 1 if (d e_psi/dt > rate_band and e_psi > error_floor) or e_psi > E_max else 0
@@ -88,6 +93,7 @@ class AdaptiveDeforming:
         self.nominal = nominal
         self.p = params
         self.active = np.array([KNOBS.index(k) for k in knobs])
+        self.scales = np.asarray(params.knob_scales, dtype=float)
         self.state = HighLevelState(nominal.nominal_characterization().copy())
         self.beta = nominal.characterize(self.state.beta_c)
         self.state.speed, self._jac, _ = nominal.speed_characterization(self.state.beta_c)
@@ -95,6 +101,33 @@ class AdaptiveDeforming:
 
     def valid(self, beta_c: np.ndarray) -> bool:
         return self.nominal.from_characterization(beta_c).margins().valid
+
+    def _directions(self, demand: float) -> list[np.ndarray]:
+        """dbeta_c/dt solving J r = demand: minimum norm over all active knobs first, then
+        each active knob alone (used when the first one runs into the border)."""
+        out = []
+        for knobs in [self.active] + ([[k] for k in self.active] if len(self.active) > 1 else []):
+            scale = self.scales[knobs]
+            J = self._jac[knobs] * scale
+            if not np.any(J):
+                continue
+            r = np.zeros(2)
+            r[knobs] = scale * np.linalg.pinv(J[None, :]).ravel() * demand
+            out.append(r)
+        return out
+
+    def _valid_fraction(self, beta_c: np.ndarray, step: np.ndarray) -> float:
+        """Largest s in [0, 1] (bisection) with beta_c + s step valid."""
+        if self.valid(beta_c + step):
+            return 1.0
+        lo, hi = 0.0, 1.0
+        for _ in range(self.p.saturation_bisections):
+            mid = 0.5 * (lo + hi)
+            if self.valid(beta_c + mid * step):
+                lo = mid
+            else:
+                hi = mid
+        return lo
 
     def update(
         self, v_des: float, dv_des: float, alpha: np.ndarray, dt: float
@@ -107,23 +140,15 @@ class AdaptiveDeforming:
         st = self.state
         e = st.speed - v_des
         s_h = e + alpha[0] * st.integral
-        J = self._jac[self.active]
-        rate = np.zeros(2)
-        rate[self.active] = np.linalg.pinv(J[None, :]).ravel() * (
-            dv_des - alpha[0] * e - alpha[1] * s_h
-        )
-        target = st.beta_c + dt * rate
-        fraction = 1.0
-        if not self.valid(target):
-            lo, hi = 0.0, 1.0
-            for _ in range(self.p.saturation_bisections):
-                mid = 0.5 * (lo + hi)
-                if self.valid(st.beta_c + mid * dt * rate):
-                    lo = mid
-                else:
-                    hi = mid
-            fraction = lo
-            target = st.beta_c + fraction * dt * rate
+        demand = dv_des - alpha[0] * e - alpha[1] * s_h
+        fraction, step = 0.0, np.zeros(2)
+        for direction in self._directions(demand):
+            f = self._valid_fraction(st.beta_c, dt * direction)
+            if f > fraction:
+                fraction, step = f, dt * direction
+            if f == 1.0:
+                break
+        target = st.beta_c + fraction * step
         was = st.saturated
         st.saturated = fraction < 1.0
         if st.saturated and not was:

@@ -64,12 +64,14 @@ class Demand:
 
 @dataclass(frozen=True)
 class HighLevel:
-    """Adaptive deforming law (eq. 28-30): alpha1, alpha2 nominal [1/s]; update period [s]."""
+    """Adaptive deforming law (eq. 28-30): alpha1, alpha2 nominal [1/s]; update period [s];
+    knob_scales (torso [rad], step length [m]): units of the pseudo-inverse over two knobs."""
 
     alpha1: float = 0.3
     alpha2: float = 0.3
     update_period: float = 0.01
     saturation_bisections: int = 12
+    knob_scales: tuple[float, ...] = (0.3, 0.05)
 
 
 @dataclass(frozen=True)
@@ -206,8 +208,8 @@ def _table(path, name, cls, raw):
                 )
             out[k] = tuple(pairs)
         elif isinstance(default, tuple):
-            if not (isinstance(v, list) and len(v) == 4):
-                raise _err(path, key, f"must be a list of 4 numbers, got {v!r}")
+            if not (isinstance(v, list) and len(v) == len(default)):
+                raise _err(path, key, f"must be a list of {len(default)} numbers, got {v!r}")
             nonneg = name == "disturbance"
             out[k] = tuple(_finite(path, key, x, positive=not nonneg) for x in v)
         elif isinstance(default, int):

@@ -231,7 +231,6 @@ def simulate(
     summary = write_all(res, out) if out is not None else summarize(res)
     if out is not None and figures:
         _figures(out, say, animation)
-    say(format_summary(summary))
     return summary
 
 
@@ -358,6 +357,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, UnknownGaitError) as exc:
         print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
         return 2
+    print(format_summary(summary))
     print(f"results in {args.out}/ (steps.csv, trajectory.npz, summary.json, figures)")
     return 1 if summary["fell"] else 0
 
