@@ -16,6 +16,16 @@ from .bezier import bezier_with_derivatives
 from .model_calls import model_calls
 from .params import ModelParams
 
+MIN_PHASE_SPAN = 1e-6
+"""|theta- - theta+| below this [rad] is floored (sign kept): such a gait is invalid anyway
+(reason theta_dot_zero), and its generated functions must stay finite."""
+
+
+def phase_span(theta_plus, theta_minus):
+    """theta- - theta+, floored in magnitude at MIN_PHASE_SPAN so no division gives NaN."""
+    span = theta_minus - theta_plus
+    return ca.if_else(ca.fabs(span) < MIN_PHASE_SPAN, MIN_PHASE_SPAN, span)
+
 
 def phase_limits(beta):
     """(theta+, theta-) of an impact-invariant beta."""
@@ -30,7 +40,7 @@ def desired(theta, beta, *, clip: bool = True):
     derivatives zero there, so that L_f y = d/dt y everywhere.
     """
     theta_plus, theta_minus = phase_limits(beta)
-    span = theta_minus - theta_plus
+    span = phase_span(theta_plus, theta_minus)
     s = (theta - theta_plus) / span
     if not clip:
         h, dh, ddh = bezier_with_derivatives(beta, s)
@@ -87,7 +97,7 @@ def invariant_coefficients(q_minus, interior, p: ModelParams):
     theta_plus = q_minus[4]
     beta_M = q_minus[1:5]
     beta_Mm1 = interior[:, -1]
-    span = theta_minus - theta_plus
+    span = phase_span(theta_plus, theta_minus)
     dq_minus = ca.vertcat(1, M * (beta_M - beta_Mm1) / span)
     dq_plus = model_calls(p).impact(q_minus, dq_minus)[1]
     beta_0 = ca.vertcat(q_minus[3], q_minus[2], q_minus[1], q_minus[0])

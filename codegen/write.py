@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
 
+from .controller import N_GAINS, N_OPTS, N_STATE, N_SUBSTEPS_MAX
 from .emit import CModule
 from .params import ModelParams, codegen_sources_hash
 
@@ -54,6 +56,9 @@ def render(modules: list[CModule], p: ModelParams) -> dict[str, str]:
         texts[f"{mod.name}.h"] = mod.c_header(stamp)
         for e in mod.functions:
             functions[e.name] = e.manifest_entry(f"{mod.name}.c")
+    texts[f"{UMBRELLA}.h"] = _umbrella_header(modules, p, codegen_hash)
+    texts["Makefile"] = _makefile(modules, p, codegen_hash)
+    texts["CMakeLists.txt"] = _cmakelists(modules, p, codegen_hash)
     manifest = {
         "generator": "rabbit codegen",
         "casadi_version": ca.__version__,
@@ -66,6 +71,278 @@ def render(modules: list[CModule], p: ModelParams) -> dict[str, str]:
     }
     texts["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return texts
+
+
+# ---------------------------------------------------------------- umbrella header, build files
+
+UMBRELLA = "rabbit"
+"""generated/rabbit.h: includes every module header and documents the C API."""
+
+PAPER_GAINS = (
+    (75.0, 75.0, 75.0, 75.0),
+    (90.0, 90.0, 90.0, 150.0),
+    (150.0, 150.0, 300.0, 300.0),
+    (75.0, 75.0, 75.0, 150.0),
+)
+"""FLBS gains of paper Table 1 (SPEC section 6): k, lambda1, lambda2, lambda3."""
+
+DEFAULT_EPS = 0.1
+"""The runtime's default boundary layer of tanh(S_L / eps) (rabbit.hybrid.HybridOptions)."""
+
+_API_DOC = """\
+ * The C API of the generated code: one header for the whole library.
+ *
+ *   #include "rabbit.h"      (links against librabbit.a or librabbit.so and -lm)
+ *
+ * Build: `make -C generated` writes generated/build/librabbit.a and librabbit.so
+ * (CFLAGS ?= -O2 -std=c99 -Wall -Wextra -pedantic; objects -fPIC; the shared library is
+ * linked -Wl,-Bsymbolic). CMakeLists.txt builds the same two libraries. The code is plain
+ * C99 with no dependency but libm; it needs no CasADi headers.
+ *
+ * CONVENTIONS (SPEC section 3; fixed)
+ *   World: x forward, y up; the stance foot is the origin during a step.
+ *   q = (q1..q5) are ABSOLUTE link angles [rad], in this order: stance tibia, stance
+ *   femur, torso, swing femur, swing tibia. Each is the angle of the vector from the
+ *   link's lower joint to its upper joint (torso: hip to head), measured clockwise from
+ *   the backward horizontal (-x): a vertical link has q = pi/2, a link of length l at
+ *   angle a spans l (-cos a, sin a). dq [rad/s], ddq [rad/s^2].
+ *   u = (u1..u4) [N m]: stance knee, stance hip, swing hip, swing knee, each doing work
+ *   on the relative angles phi = (q2 - q1, q3 - q2, q3 - q4, q4 - q5), so
+ *   B = (dphi/dq)^T (5x4, constant) and (1,1,1,1,1) B = 0: one degree of underactuation.
+ *   Impact: the swing foot reaches y = 0 moving down with x > 0. rabbit_impact_map applies
+ *   the rigid impact and the relabeling q+ = (q5, q4, q3, q2, q1) (same for dq): after it,
+ *   the old swing leg is the stance leg.
+ *   Phase: theta = q1, increasing during a step; sigma = (theta - theta+)/(theta- - theta+).
+ *   Step length = swing-foot x at impact; speed of a step = step length / step time.
+ *   Units are SI throughout (m, s, kg, rad, N, N m).
+ *
+ * CALLING CONVENTION (every generated function, CasADi's):
+ *
+ *   int f(const double** arg, double** res, long long int* iw, double* w, int mem);
+ *
+ *   arg[i] points to input i, res[i] to output i, both dense and COLUMN-MAJOR (a matrix
+ *   r x c is r*c doubles, element (i, j) at index i + r*j). A null res[i] skips that
+ *   output; inputs must all be given. The return value is 0 on success.
+ *   The caller owns all memory: arg must have F_SZ_ARG entries and res F_SZ_RES entries
+ *   (MORE than the number of ports: the entries beyond them are scratch space), iw
+ *   F_SZ_IW long long ints and w F_SZ_W doubles, where F is the function's name in upper
+ *   case (e.g. RABBIT_MASS_MATRIX_SZ_W); F_N_IN and F_N_OUT count the ports. The SZ_*
+ *   macros are upper bounds; f_work() reports what this C needs, which may be less (the
+ *   scalar functions keep their temporaries on the C stack instead). RABBIT_SZ_*_MAX
+ *   below bound every function, so one set of work arrays serves all of them. A
+ *   length of 0 is not valid C: declare at least one element (or pass NULL for iw).
+ *   mem is ignored: pass 0. Nothing allocates, there are no globals and no static
+ *   mutable state, so calls are reentrant: any number of controllers, in one thread or
+ *   many, can run concurrently as long as each call has its own arg/res/iw/w (and output
+ *   buffers). Inputs are not modified. No function blocks, allocates or does I/O, and
+ *   each has a fixed operation count (no data-dependent loops; rabbit_control_m<M>_step
+ *   runs n substeps), so its time per call is essentially constant. The checkout,
+ *   release, incref and decref functions CasADi also emits are no-ops for this code.
+ *
+ * DATA LAYOUTS
+ *   x [14]    closed-loop state (q1..q5, dq1..dq5, u1..u4): the torque u is a state of
+ *             the dynamic FLBS controller (SPEC section 6).
+ *   beta      Bezier coefficients of a gait of degree M (M = {degrees}): 4 x (M+1),
+ *             column-major, beta[4k + i] = coefficient k of output i, outputs q2..q5
+ *             (i = 0..3). theta+ = beta[4M + 3], theta- = beta[3]. A gait from
+ *             rabbit_gait_m<M>_invariant / _characterize / _speed_char is exactly impact
+ *             invariant. `python -m rabbit.gait export --gait NAME` prints a committed
+ *             gait as text: M, then the 4 rows of beta (row by row).
+ *   dbeta     d(beta)/dt, layout of beta [rad/s]; beta(t) = beta + dbeta t inside a call.
+ *             Zero for a constant gait.
+ *   gains[16] per-channel FLBS gains, gains[4j + i] = gain j of channel i (output q_(i+2)),
+ *             j = 0: k, 1: lambda1, 2: lambda2, 3: lambda3 (all > 0). Paper Table 1:
+ *             RABBIT_PAPER_GAINS.
+ *   opts[2]   opts[0] = eps: boundary layer, sgn(S_L) = tanh(S_L / eps); eps <= 0 selects
+ *             sign(S_L) (which chatters in fixed-step RK4; the runtime default is
+ *             RABBIT_DEFAULT_EPS). opts[1] = u_max [N m]: the plant torque saturates at
+ *             +-u_max; <= 0 for none (the controller does not know it).
+ *   tau_dist[4] joint disturbance torques [N m] added to u in the plant (zero normally).
+ *
+ * HOW TO WALK (what rabbit/hybrid.py does; examples/walker.c is the same in C)
+ *   1. Gait: beta (4 x (M+1)) from a file, or beta = rabbit_gait_m<M>_speed_char(beta_c,
+ *      beta_nom).beta, which also gives the speed map F and dF/dbeta_c.
+ *   2. Start on the periodic orbit: q+ = (theta+, beta_0) (beta_0 = column 0), Phi' =
+ *      (1, M (beta_1 - beta_0)/(theta- - theta+)), I = 1^T D(q+) Phi' (rabbit_mass_matrix),
+ *      dtheta+ = sqrt(2 delta2 zeta-) / I (delta2, zeta_minus from rabbit_gait_m<M>_hzd),
+ *      dq+ = Phi' dtheta+; u = rabbit_control_m<M>_u_io(q+, dq+, beta, dbeta, gains), so
+ *      that S_L = 0; x = (q+, dq+, u).
+ *   3. Every control tick (e.g. dt = 1 ms): rabbit_control_m<M>_step(x, beta, dbeta, gains,
+ *      tau_dist, opts, dt, n = 1) -> x_next, beta_next and the monitor at the end state
+ *      (swing foot p and v, ground reaction, hip, y, dy, S_L, V_L).
+ *   4. Impact: when foot_p[1] goes from > 0 to <= 0 in a tick, find s in (0, dt] with
+ *      foot_p[1](step(x, dt = s)) = 0 (Brent or bisection on s, re-integrating from the
+ *      start of the tick; the step is a smooth function of its dt), integrate to s, and
+ *      if foot_p[0] > 0 apply rabbit_impact_map(q-, dq-) -> (q+, dq+, impulse, liftoff).
+ *      Re-initialize u = u_io(q+, dq+, beta, ...) (recommended: keeping u makes S_L jump,
+ *      SPEC section 9). A new gait may start here; then integrate the rest of the tick.
+ *   5. Falls: stop when the hip height, dtheta/dt = dq[0], the normal force grf[1] or the
+ *      swing-foot height go out of range, or when no impact comes.
+ *   Cost per call and the measured times: docs/embedding.md."""
+
+
+def _function_names(modules: list[CModule]) -> list[str]:
+    return [e.name for mod in modules for e in mod.functions]
+
+
+def _degrees(modules: list[CModule]) -> list[int]:
+    found = set()
+    for name in _function_names(modules):
+        match = re.fullmatch(r"rabbit_control_m(\d+)_step", name)
+        if match:
+            found.add(int(match.group(1)))
+    return sorted(found)
+
+
+def _simple_stamp(name: str, what: str, p: ModelParams, codegen_hash: str, c: str = "*") -> list:
+    """The stamp of a generated non-module file; c is the comment leader (* or #)."""
+    return [
+        f"{c} {name} -- generated by rabbit codegen (codegen.write): {what}; do not edit.",
+        f"{c} Regenerate with `make generate` (python -m codegen).",
+        f"{c} CasADi {ca.__version__}; model '{p.name}' ({_display_path(p.source)},"
+        f" sha256 {p.sha256[:16]}); codegen sha256 {codegen_hash[:16]}.",
+    ]
+
+
+def _umbrella_header(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:
+    sizes = [e.work_sizes() for mod in modules for e in mod.functions]
+    degrees = _degrees(modules)
+    guard = f"{UMBRELLA.upper()}_H"
+    stamp = _simple_stamp(f"{UMBRELLA}.h", "umbrella header", p, codegen_hash)
+    lines = ["/*" + stamp[0][1:], *(" " + line for line in stamp[1:])]
+    lines += [" *", _API_DOC.format(degrees=" or ".join(map(str, degrees))), " */"]
+    lines += [f"#ifndef {guard}", f"#define {guard}", ""]
+    lines += [f'#include "{mod.name}.h"' for mod in modules]
+    lines += ["", "/* Provenance of this code (compare with generated/manifest.json). */"]
+    lines += [
+        f'#define RABBIT_MODEL_NAME "{p.name}"',
+        f'#define RABBIT_MODEL_SHA256 "{p.sha256}"',
+        f'#define RABBIT_CODEGEN_SHA256 "{codegen_hash}"',
+        f'#define RABBIT_CASADI_VERSION "{ca.__version__}"',
+        "",
+        "/* Dimensions. */",
+        "#define RABBIT_NQ 5 /* generalized coordinates q1..q5 */",
+        "#define RABBIT_NU 4 /* actuated joints u1..u4 */",
+        f"#define RABBIT_NX {N_STATE} /* closed-loop state x = (q, dq, u) */",
+        f"#define RABBIT_N_GAINS {N_GAINS} /* gains[4j + i]: k, lambda1, lambda2, lambda3 */",
+        f"#define RABBIT_N_OPTS {N_OPTS} /* opts = (eps, u_max) */",
+        "#define RABBIT_N_BETA(M) (4 * ((M) + 1)) /* doubles in beta of degree M */",
+        f"#define RABBIT_N_SUBSTEPS_MAX {N_SUBSTEPS_MAX} /* most RK4 substeps per step call */",
+        "",
+        "/* Bezier degrees M with generated rabbit_gait_m<M>_* and rabbit_control_m<M>_*. */",
+        f"#define RABBIT_N_DEGREES {len(degrees)}",
+        "#define RABBIT_DEGREES {" + ", ".join(map(str, degrees)) + "}",
+        *[f"#define RABBIT_HAS_M{M} 1" for M in degrees],
+        f"#define RABBIT_M_MAX {max(degrees)}",
+        "",
+        "/* Work sizes that serve every generated function (maxima of the F_SZ_* macros). */",
+        *[
+            f"#define RABBIT_SZ_{k[3:].upper()}_MAX {max(s[k] for s in sizes)}"
+            for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")
+        ],
+        "",
+        "/* Paper Table 1 FLBS gains, as an initializer of double gains[RABBIT_N_GAINS]. */",
+        "#define RABBIT_PAPER_GAINS \\",
+        "  { " + ", \\\n    ".join(", ".join(f"{v:g}" for v in g) for g in PAPER_GAINS) + " }",
+        "/* The runtime's default boundary layer eps of tanh(S_L / eps) (opts[0]). */",
+        f"#define RABBIT_DEFAULT_EPS {DEFAULT_EPS!r}",
+        "",
+        f"#endif /* {guard} */",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _sources(modules: list[CModule]) -> list[str]:
+    return [f"{mod.name}.c" for mod in modules]
+
+
+def _makefile(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:
+    stamp = _simple_stamp("Makefile", "builds librabbit", p, codegen_hash, "#")
+    srcs = " ".join(_sources(modules))
+    return "\n".join(
+        [
+            *stamp,
+            "#",
+            "#   make                 build/librabbit.a and build/librabbit.so",
+            "#   make static | shared one of them",
+            "#   make BUILD=DIR       build elsewhere (the sources here are only read)",
+            "#   make CFLAGS='-O3 -march=native'   other flags (default below)",
+            "#",
+            "# The objects are compiled once, position independent, and go into both",
+            "# libraries. The shared library is linked -Wl,-Bsymbolic so that a generated",
+            "# name can never resolve to another library's symbol (SHLIB_LDFLAGS).",
+            "",
+            "CC ?= cc",
+            "AR ?= ar",
+            "CFLAGS ?= -O2 -std=c99 -Wall -Wextra -pedantic",
+            "SHLIB_LDFLAGS ?= -shared -Wl,-Bsymbolic",
+            "BUILD ?= build",
+            "",
+            f"SRCS := {srcs}",
+            "OBJS := $(SRCS:%.c=$(BUILD)/%.o)",
+            "",
+            ".PHONY: all static shared clean",
+            "",
+            "all: static shared",
+            "static: $(BUILD)/librabbit.a",
+            "shared: $(BUILD)/librabbit.so",
+            "",
+            "$(BUILD):",
+            "\tmkdir -p $(BUILD)",
+            "",
+            "$(BUILD)/%.o: %.c | $(BUILD)",
+            "\t$(CC) $(CPPFLAGS) $(CFLAGS) -fPIC -c $< -o $@",
+            "",
+            "$(BUILD)/librabbit.a: $(OBJS)",
+            "\trm -f $@",
+            "\t$(AR) rcs $@ $(OBJS)",
+            "",
+            "$(BUILD)/librabbit.so: $(OBJS)",
+            "\t$(CC) $(CFLAGS) -fPIC $(SHLIB_LDFLAGS) $(LDFLAGS) -o $@ $(OBJS) -lm",
+            "",
+            "clean:",
+            "\trm -f $(OBJS) $(BUILD)/librabbit.a $(BUILD)/librabbit.so",
+            "",
+        ]
+    )
+
+
+def _cmakelists(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:
+    stamp = _simple_stamp("CMakeLists.txt", "builds librabbit", p, codegen_hash, "#")
+    srcs = " ".join(_sources(modules))
+    return "\n".join(
+        [
+            *stamp,
+            "#",
+            "# Targets rabbit_static (librabbit.a) and rabbit_shared (librabbit.so), and the",
+            "# alias rabbit::rabbit (static). From another project: add_subdirectory(generated)",
+            "# and target_link_libraries(app PRIVATE rabbit::rabbit).",
+            "cmake_minimum_required(VERSION 3.13)",
+            "project(rabbit LANGUAGES C)",
+            "",
+            f"add_library(rabbit_objects OBJECT {srcs})",
+            "set_target_properties(rabbit_objects PROPERTIES",
+            "  C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF",
+            "  POSITION_INDEPENDENT_CODE ON)",
+            "",
+            "add_library(rabbit_static STATIC $<TARGET_OBJECTS:rabbit_objects>)",
+            "add_library(rabbit_shared SHARED $<TARGET_OBJECTS:rabbit_objects>)",
+            "foreach(target rabbit_static rabbit_shared)",
+            "  set_target_properties(${target} PROPERTIES OUTPUT_NAME rabbit)",
+            "  target_include_directories(${target} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})",
+            "  find_library(RABBIT_LIBM m)",
+            "  if(RABBIT_LIBM)",
+            "    target_link_libraries(${target} PUBLIC ${RABBIT_LIBM})",
+            "  endif()",
+            "endforeach()",
+            'if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang" AND NOT APPLE)',
+            "  target_link_options(rabbit_shared PRIVATE -Wl,-Bsymbolic)",
+            "endif()",
+            "add_library(rabbit::rabbit ALIAS rabbit_static)",
+            "",
+        ]
+    )
 
 
 def write(texts: dict[str, str], out_dir: Path) -> GeneratedFiles:

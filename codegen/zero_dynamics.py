@@ -118,7 +118,7 @@ def node_functions(M: int, p: ModelParams) -> NodeFunctions:
     zd = ca.Function("zd_node", [s, beta], [theta, inertia, kappa2])
 
     # On the orbit: dtheta = xi2 / I, ddtheta = kappa2 / I - 2 zeta I' / I^3.
-    dinertia = ca.jacobian(inertia, s) / (theta_minus - theta_plus)
+    dinertia = ca.jacobian(inertia, s) / vhc.phase_span(theta_plus, theta_minus)
     theta_dot = ca.sqrt(2 * ca.fmax(zeta, 1e-12)) / inertia
     theta_ddot = kappa2 / inertia - 2 * zeta * dinertia / inertia**3
     dq = dphi * theta_dot
@@ -162,7 +162,7 @@ def _map_nodes(fn: ca.Function, N: int, *args):
 def hzd_quantities(beta, nodes: NodeFunctions, N: int = SPEED_NODES) -> dict:
     """Symbolic (MX) fixed point, step time and speed of the HZD orbit of beta."""
     theta_plus, theta_minus = vhc.phase_limits(beta)
-    span = theta_minus - theta_plus
+    span = vhc.phase_span(theta_plus, theta_minus)
     _, inertia, kappa2 = _map_nodes(nodes.zero_dynamics, N, beta)
     S = ca.DM(integration_matrix(N))
     W = span * (S @ (inertia * kappa2).T)

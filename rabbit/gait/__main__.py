@@ -1,4 +1,5 @@
-"""python -m rabbit.gait {report,atlas,optimize}: nominal gaits, margins and the speed atlas."""
+"""python -m rabbit.gait {report,atlas,optimize,export}: nominal gaits, margins, the speed atlas
+and gait files for the C examples."""
 
 from __future__ import annotations
 
@@ -34,6 +35,24 @@ def _report(args) -> int:
     if rep["warnings"]:
         verdict += " (warnings: " + ", ".join(rep["warnings"]) + ")"
     print(f"  verdict: {verdict}")
+    return 0
+
+
+def _export(args) -> int:
+    """Reads the gait file only: no compiled library is needed (nor built)."""
+    from ..embedded_reference import gait_to_text
+
+    path = Path(args.gait)
+    if path.suffix != ".json":
+        path = GAITS_DIR / f"{args.gait}.json"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in GAITS_DIR.glob("*.json")))
+        raise UnknownGaitError(f"unknown gait {args.gait!r}: committed gaits are {known}")
+    text = gait_to_text(json.loads(path.read_text())["beta"])
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        args.out.write_text(text)
     return 0
 
 
@@ -88,6 +107,13 @@ def main(argv: list[str] | None = None) -> int:
     atl.add_argument("--out", type=Path, required=True)
     atl.add_argument("--n", type=int, default=41, help="grid points per axis")
     atl.set_defaults(run=_atlas)
+    exp = sub.add_parser(
+        "export",
+        help="the gait as text for C (examples/embedded_loop.c): M, then beta row by row",
+    )
+    exp.add_argument("--gait", default="paper", help="committed gait name or JSON path")
+    exp.add_argument("--out", type=Path, default=None, help="file (default: stdout)")
+    exp.set_defaults(run=_export)
     args = parser.parse_args(argv)
     try:
         return args.run(args)
