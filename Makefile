@@ -34,7 +34,13 @@ gaits: setup
 
 demo: setup
 	$(BIN)/python -m rabbit.simulate --scenario paper-step --out $(OUT)/paper-step
-	@echo "figures, animation and results: $(OUT)/paper-step/"
+	$(BIN)/python -m rabbit.simulate --scenario paper-step --gait low-torque \
+		--out $(OUT)/paper-step-low-torque
+	@echo "figures, animation and results: $(OUT)/paper-step/ (paper gait, M = 3) and"
+	@echo "  $(OUT)/paper-step-low-torque/ (low-torque gait, M = 5)"
+
+bench: setup
+	$(BIN)/python -m bench
 
 clean:
 	rm -rf $(VENV) build .pytest_cache .ruff_cache

@@ -76,6 +76,14 @@ class CriticAgent:
             self.alpha = np.minimum(self.alpha + p.increase * dt, self.alpha_nominal)
 
 
+def knob_domain_valid(gait: Gait, params: HighLevel, beta_c) -> bool:
+    """beta_c within (torso_bounds, step_bounds) and its gait valid."""
+    (t_lo, t_hi), (s_lo, s_hi) = params.torso_bounds, params.step_bounds
+    if not (t_lo <= beta_c[0] <= t_hi and s_lo <= beta_c[1] <= s_hi):
+        return False
+    return gait.from_characterization(beta_c).margins().valid
+
+
 @dataclass
 class HighLevelState:
     beta_c: np.ndarray  # (torso angle at impact [rad], step length [m])
@@ -100,7 +108,8 @@ class AdaptiveDeforming:
         self.state.speed_next = self.state.speed
 
     def valid(self, beta_c: np.ndarray) -> bool:
-        return self.nominal.from_characterization(beta_c).margins().valid
+        """Inside the knob domain and the orbit is valid (SPEC section 5 margins)."""
+        return knob_domain_valid(self.nominal, self.p, beta_c)
 
     def _directions(self, demand: float) -> list[np.ndarray]:
         """dbeta_c/dt solving J r = demand: minimum norm over all active knobs first, then

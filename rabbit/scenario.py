@@ -65,13 +65,17 @@ class Demand:
 @dataclass(frozen=True)
 class HighLevel:
     """Adaptive deforming law (eq. 28-30): alpha1, alpha2 nominal [1/s]; update period [s];
-    knob_scales (torso [rad], step length [m]): units of the pseudo-inverse over two knobs."""
+    knob_scales (torso [rad], step length [m]): units of the pseudo-inverse over two knobs;
+    torso_bounds [rad], step_bounds [m]: the knob domain (a torso lean beyond about 0.6 rad
+    or step lengths outside it are not sensible even where the margins allow them)."""
 
     alpha1: float = 0.3
     alpha2: float = 0.3
     update_period: float = 0.01
     saturation_bisections: int = 12
     knob_scales: tuple[float, ...] = (0.3, 0.05)
+    torso_bounds: tuple[float, ...] = (1.1, 2.2)
+    step_bounds: tuple[float, ...] = (0.3, 0.9)
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,10 @@ import numpy as np
 
 from .gait import Gait, UnknownGaitError
 from .gait.atlas import sweep
-from .high_level import AdaptiveDeforming, CriticAgent
+from .high_level import AdaptiveDeforming, CriticAgent, knob_domain_valid
 from .hybrid import FLBSGains, HybridOptions, HybridSimulator, post_impact_orbit_state
 from .results import RunResults, format_summary, summarize, write_all
-from .scenario import KNOBS, Scenario, ScenarioError, load_scenario
+from .scenario import KNOBS, HighLevel, Scenario, ScenarioError, load_scenario
 
 
 @dataclass
@@ -41,19 +41,47 @@ class _Log:
     per_step: list = field(default_factory=list)
 
 
-def reachable_range(gait: Gait, knobs: tuple[str, ...], n: int = 25) -> dict:
-    """Speed range of the valid region around the nominal (atlas sweep over the knobs)."""
+def reachable_range(gait: Gait, knobs: tuple[str, ...], params: HighLevel, n: int = 25) -> dict:
+    """Speed range of the valid region (inside the knob domain) around the nominal.
+
+    Torso alone: march from the nominal in 0.01 rad steps to the first invalid gait, then
+    bisect the border. Two knobs: the connected valid region of an atlas sweep over the
+    knob domain.
+    """
     bc = gait.nominal_characterization()
-    torso = bc[0] + np.linspace(-0.6, 0.6, 2 * n + 1)
+
+    def ok(torso: float, step: float) -> bool:
+        return knob_domain_valid(gait, params, np.array([torso, step]))
+
     if knobs == ("torso",):
-        at = sweep(gait, torso, np.array([bc[1]]))
-        r = at.torso_only()
-        return {"knobs": list(knobs), **r}
-    steps = bc[1] + np.linspace(-0.3, 0.3, 2 * n + 1)
-    if "torso" not in knobs:
-        torso = np.array([bc[0]])
-    at = sweep(gait, torso, steps[steps > 0.15])
-    return {"knobs": list(knobs), **at.both()}
+        ends = {}
+        for sign, key in ((-1, "low"), (1, "high")):
+            good = bc[0]
+            while ok(good + sign * 0.01, bc[1]):
+                good += sign * 0.01
+            bad = good + sign * 0.01
+            for _ in range(20):
+                mid = 0.5 * (good + bad)
+                good, bad = (mid, bad) if ok(mid, bc[1]) else (good, mid)
+            ends[key] = float(good)
+        speeds = [gait.from_characterization([t, bc[1]]).hzd()["speed"] for t in ends.values()]
+        return {
+            "knobs": list(knobs),
+            "speed_min": min(speeds),
+            "speed_max": max(speeds),
+            "torso_min": ends["low"],
+            "torso_max": ends["high"],
+        }
+    torso = np.linspace(*params.torso_bounds, 2 * n + 1) if "torso" in knobs else bc[:1]
+    steps = np.linspace(*params.step_bounds, 2 * n + 1)
+    at = sweep(gait, np.union1d(torso, bc[:1]), np.union1d(steps, bc[1:2]))
+    region = at.connected_valid()
+    return {
+        "knobs": list(knobs),
+        "speed_min": float(at.speed[region].min()),
+        "speed_max": float(at.speed[region].max()),
+        "cells": int(region.sum()),
+    }
 
 
 class _Controller:
@@ -153,12 +181,13 @@ class _Controller:
         self.t_pred = Gait(self.hl.beta, library=self.gait.library).hzd()["step_time"]
 
 
-def _progress(i: int, n: int, v: float, v_des: float, width: int = 30) -> str:
-    done = int(width * i / max(n, 1))
-    return (
-        f"\r[{'#' * done}{'.' * (width - done)}] step {i:4d}/{n}  "
-        f"v = {v:6.3f} m/s  demand = {v_des:6.3f} m/s"
-    )
+def _progress(i: int, n: int, v: float, v_des: float, tty: bool, width: int = 30) -> str | None:
+    """The progress line after step i (a redrawn bar on a terminal, every 10 steps otherwise)."""
+    text = f"step {i:4d}/{n}  v = {v:6.3f} m/s  demand = {v_des:6.3f} m/s"
+    if tty:
+        done = int(width * i / max(n, 1))
+        return f"\r[{'#' * done}{'.' * (width - done)}] {text}"
+    return f"rabbit: {text}\n" if i % 10 == 0 or i == n else None
 
 
 def simulate(
@@ -188,7 +217,7 @@ def simulate(
         torque_limit=sc.torque_limit,
     )
     sim = HybridSimulator(g.M, options, library=g.library)
-    reachable = reachable_range(g, sc.knobs)
+    reachable = reachable_range(g, sc.knobs, sc.high_level)
     say(
         f"rabbit: scenario {sc.name} on gait '{g.name}' (M = {g.M}), knobs "
         f"{'+'.join(sc.knobs)}, {n_steps} steps; reachable {reachable['speed_min']:.3f}-"
@@ -200,25 +229,24 @@ def simulate(
     start = time.perf_counter()
     done = {"n": 0}
 
+    tty = sys.stderr.isatty()
+    last = {"t": 0.0, "x": 0.0, "vx": 0.0, "start": 0.0}
+
     def hook(tick, cmd):
         ctl(tick, cmd)
         if progress and tick.step != done["n"]:
             done["n"] = tick.step
-            print(
-                _progress(
-                    tick.step,
-                    n_steps,
-                    ctl.log.per_step[-1]["v_recommended"],
-                    ctl.sc.demand.of_step(tick.step),
-                ),
-                end="",
-                file=sys.stderr,
-                flush=True,
-            )
+            length = last["x"] + last["vx"] * (tick.t_step_start - last["t"])
+            v = length / max(tick.t_step_start - last["start"], 1e-9)
+            last["start"] = tick.t_step_start
+            line = _progress(tick.step, n_steps, v, ctl.sc.demand.of_step(tick.step), tty)
+            if line:
+                print(line, end="", file=sys.stderr, flush=True)
+        last["t"], last["x"], last["vx"] = tick.t, tick.foot_p[0], tick.foot_v[0]
 
     result = sim.run(x0, g.beta, n_steps=n_steps, hook=hook)
     wall = time.perf_counter() - start
-    if progress:
+    if progress and tty:
         print(file=sys.stderr)
     ctl._close_step(type("T", (), {"step": len(result.steps)})())
     res = _collect(sc, g, ctl, result, reachable, wall)
