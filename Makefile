@@ -22,12 +22,12 @@ test: setup
 	$(BIN)/python -m pytest
 
 lint: setup
-	$(BIN)/ruff check codegen rabbit tests
-	$(BIN)/ruff format --check codegen rabbit tests
+	$(BIN)/ruff check codegen rabbit tests bench
+	$(BIN)/ruff format --check codegen rabbit tests bench
 
 format: setup
-	$(BIN)/ruff format codegen rabbit tests
-	$(BIN)/ruff check --fix codegen rabbit tests
+	$(BIN)/ruff format codegen rabbit tests bench
+	$(BIN)/ruff check --fix codegen rabbit tests bench
 
 gaits: setup
 	$(BIN)/python -m rabbit.gait optimize --gait all

@@ -36,60 +36,14 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-T_MAP = np.array(
-    [
-        [1, 0, 0, 0, 0],
-        [1, 1, 0, 0, 0],
-        [1, 1, 1, 0, 0],
-        [1, 1, 0, 1, 0],
-        [1, 1, 0, 1, 1],
-    ],
-    dtype=float,
-)
+from rabbit.pinocchio_reference import T_INV, build_pinocchio_model, to_relative  # noqa: E402
+
 OFFSET = np.zeros(5)
-T_INV = np.linalg.inv(T_MAP)
-
-
-def _rz(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def build_pinocchio_model(p) -> pin.Model:
-    lt, lf = p.tibia.length, p.femur.length
-    axis = np.array([0.0, 0.0, -1.0])  # clockwise in the x-y plane
-
-    def inertia(link, com_along_x):
-        # planar motion about z: only I_zz and the mass enter; I_xx, I_yy are arbitrary > 0
-        return pin.Inertia(
-            link.mass,
-            np.array([com_along_x, 0.0, 0.0]),
-            np.diag([link.inertia, link.inertia, link.inertia]),
-        )
-
-    model = pin.Model()
-    model.gravity.linear = np.array([0.0, -p.gravity, 0.0])
-    joints = [  # name, parent joint, placement, link, COM along the body x axis
-        ("stance_foot", 0, pin.SE3(_rz(np.pi), np.zeros(3)), p.tibia, lt - p.tibia.com),
-        ("stance_knee", 1, pin.SE3(np.eye(3), np.array([lt, 0, 0])), p.femur, lf - p.femur.com),
-        ("hip_torso", 2, pin.SE3(np.eye(3), np.array([lf, 0, 0])), p.torso, p.torso.com),
-        ("hip_swing", 2, pin.SE3(_rz(np.pi), np.array([lf, 0, 0])), p.femur, p.femur.com),
-        ("swing_knee", 4, pin.SE3(np.eye(3), np.array([lf, 0, 0])), p.tibia, p.tibia.com),
-    ]
-    for name, parent, placement, link, com in joints:
-        jid = model.addJoint(parent, pin.JointModelRevoluteUnaligned(axis), placement, name)
-        model.appendBodyToJoint(jid, inertia(link, com), pin.SE3.Identity())
-    assert model.nq == model.nv == 5
-    return model
 
 
 @pytest.fixture(scope="module")
 def pin_model(model):
     return build_pinocchio_model(model.params)
-
-
-def to_relative(q_abs) -> np.ndarray:
-    return T_INV @ (np.asarray(q_abs, dtype=float) - OFFSET)
 
 
 def test_angle_map_reproduces_spec_kinematics(model, pin_model):

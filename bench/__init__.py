@@ -1,0 +1,1 @@
+"""Benchmarks of the rabbit toolkit (make bench); not part of the test suite."""
