@@ -102,6 +102,7 @@ class AdaptiveDeforming:
         self.p = params
         self.active = np.array([KNOBS.index(k) for k in knobs])
         self.scales = np.asarray(params.knob_scales, dtype=float)
+        self._pinned = 0.0  # sign of the demand that last found no valid step
         self.state = HighLevelState(nominal.nominal_characterization().copy())
         self.beta = nominal.characterize(self.state.beta_c)
         self.state.speed, self._jac, _ = nominal.speed_characterization(self.state.beta_c)
@@ -125,10 +126,13 @@ class AdaptiveDeforming:
             out.append(r)
         return out
 
-    def _valid_fraction(self, beta_c: np.ndarray, step: np.ndarray) -> float:
-        """Largest s in [0, 1] (bisection) with beta_c + s step valid."""
+    def _valid_fraction(self, beta_c: np.ndarray, step: np.ndarray, quick: bool = False) -> float:
+        """Largest s in [0, 1] (bisection) with beta_c + s step valid. quick: only 1 or 0 (used
+        while beta_c is pinned at the border and the demand still pushes the same way)."""
         if self.valid(beta_c + step):
             return 1.0
+        if quick:
+            return 0.0
         lo, hi = 0.0, 1.0
         for _ in range(self.p.saturation_bisections):
             mid = 0.5 * (lo + hi)
@@ -151,13 +155,15 @@ class AdaptiveDeforming:
         s_h = e + alpha[0] * st.integral
         demand = dv_des - alpha[0] * e - alpha[1] * s_h
         fraction, step = 0.0, np.zeros(2)
+        pinned = self._pinned == np.sign(demand) != 0
         for direction in self._directions(demand):
-            f = self._valid_fraction(st.beta_c, dt * direction)
+            f = self._valid_fraction(st.beta_c, dt * direction, quick=pinned)
             if f > fraction:
                 fraction, step = f, dt * direction
             if f == 1.0:
                 break
         target = st.beta_c + fraction * step
+        self._pinned = np.sign(demand) if fraction == 0.0 else 0.0
         was = st.saturated
         st.saturated = fraction < 1.0
         if st.saturated and not was:

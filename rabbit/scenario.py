@@ -72,7 +72,7 @@ class HighLevel:
     alpha1: float = 0.3
     alpha2: float = 0.3
     update_period: float = 0.01
-    saturation_bisections: int = 12
+    saturation_bisections: int = 6
     knob_scales: tuple[float, ...] = (0.3, 0.05)
     torso_bounds: tuple[float, ...] = (1.1, 2.2)
     step_bounds: tuple[float, ...] = (0.3, 0.9)

@@ -252,9 +252,10 @@ def simulate(
     res = _collect(sc, g, ctl, result, reachable, wall)
     if result.fall is not None:
         f = result.fall
-        say(
+        print(
             f"rabbit: the robot fell at t = {f.time:.3f} s in step {f.step}: {f.cause} "
-            f"({f.detail}); results up to the fall are written"
+            f"({f.detail}); results up to the fall are written",
+            file=sys.stderr,
         )
     summary = write_all(res, out) if out is not None else summarize(res)
     if out is not None and figures:

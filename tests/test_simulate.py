@@ -138,3 +138,38 @@ def test_torque_saturation_acts_only_when_reached(tmp_path):
         runs[limit] = np.array([float(r["v_actual"]) for r in rows])
     np.testing.assert_array_equal(runs[None], runs[2.0 * peak])
     assert np.max(np.abs(runs[0.9 * peak] - runs[None])) > 1e-5
+
+
+def test_a_fall_is_reported_and_results_up_to_it_are_written(tmp_path, capsys):
+    from rabbit.scenario import SCENARIOS_DIR
+    from rabbit.simulate import main
+
+    path = tmp_path / "push.toml"
+    text = (SCENARIOS_DIR / "paper-disturbance.toml").read_text()
+    text = text.replace("amplitude = 100.0", "amplitude = 400.0")
+    path.write_text(
+        text.replace("first_step = 30", "first_step = 2").replace("share = 0.2", "share = 1.0")
+    )
+    code = main(
+        [
+            "--scenario",
+            str(path),
+            "--out",
+            str(tmp_path / "out"),
+            "--steps",
+            "8",
+            "--no-figures",
+            "--quiet",
+        ]
+    )
+    out = capsys.readouterr()
+    assert code == 1
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["fell"] and summary["fall"]["step"] >= 2
+    assert "FELL at t =" in out.out and summary["fall"]["cause"] in out.out
+    assert "the robot fell" in out.err
+    with (tmp_path / "out" / "steps.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == summary["steps_completed"] == summary["fall"]["step"]
+    traj = np.load(tmp_path / "out" / "trajectory.npz")
+    assert traj["t"][-1] == pytest.approx(summary["fall"]["time"], abs=2e-3)
