@@ -173,3 +173,36 @@ def test_a_fall_is_reported_and_results_up_to_it_are_written(tmp_path, capsys):
     assert len(rows) == summary["steps_completed"] == summary["fall"]["step"]
     traj = np.load(tmp_path / "out" / "trajectory.npz")
     assert traj["t"][-1] == pytest.approx(summary["fall"]["time"], abs=2e-3)
+
+
+def test_cli_demo_smoke_writes_figures_and_animation(tmp_path, capsys):
+    """`make demo`, shortened: the CLI with figures and the animation."""
+    from rabbit.simulate import main
+
+    out = tmp_path / "demo"
+    code = main(["--scenario", "paper-step", "--steps", "3", "--out", str(out), "--quiet"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "demand 1.000 m/s -> settled" in printed and "no fall" in printed
+    for name in (
+        "steps.csv",
+        "trajectory.npz",
+        "summary.json",
+        "speed.png",
+        "phase_portraits.png",
+        "characterization.png",
+        "torques.png",
+        "critic.png",
+        "snapshots.png",
+        "animation.gif",
+    ):
+        assert (out / name).stat().st_size > 300, name
+
+
+def test_cli_bad_scenario_exits_2(tmp_path, capsys):
+    from rabbit.simulate import main
+
+    assert main(["--scenario", "paper-walk", "--out", str(tmp_path)]) == 2
+    assert "unknown scenario 'paper-walk'" in capsys.readouterr().err
+    assert main(["--scenario", "paper-step", "--steps", "0", "--out", str(tmp_path)]) == 2
+    assert main(["--scenario", "paper-step", "--gait", "nope", "--out", str(tmp_path)]) == 2
