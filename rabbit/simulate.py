@@ -199,6 +199,7 @@ def simulate(
     progress: bool = True,
     figures: bool = True,
     animation: bool = True,
+    animation_steps: tuple[int, int] | None = None,
 ) -> dict:
     """Run a scenario; write its files into `out` (if given); return the summary dict."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
@@ -259,7 +260,7 @@ def simulate(
         )
     summary = write_all(res, out) if out is not None else summarize(res)
     if out is not None and figures:
-        _figures(out, say, animation)
+        _figures(out, say, animation, animation_steps)
     return summary
 
 
@@ -345,7 +346,7 @@ def _collect(
     )
 
 
-def _figures(out: Path, say, animation: bool) -> None:
+def _figures(out: Path, say, animation: bool, steps: tuple[int, int] | None = None) -> None:
     try:
         from . import plots
     except ImportError as exc:  # pragma: no cover - plots ship with the package
@@ -355,7 +356,7 @@ def _figures(out: Path, say, animation: bool) -> None:
     if animation:
         from .animation import animate
 
-        paths.append(animate(out))
+        paths.append(animate(out, steps=steps))
     say("rabbit: figures: " + ", ".join(str(p) for p in paths))
 
 
@@ -371,6 +372,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gait", default=None, help="nominal gait (paper, low-torque, path)")
     parser.add_argument("--no-figures", action="store_true")
     parser.add_argument("--no-animation", action="store_true")
+    parser.add_argument(
+        "--animate-steps",
+        type=int,
+        nargs=2,
+        metavar=("FIRST", "LAST"),
+        default=None,
+        help="step range of animation.gif (default: 4 mid steps)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     try:
@@ -382,6 +391,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.quiet,
             figures=not args.no_figures,
             animation=not args.no_animation,
+            animation_steps=tuple(args.animate_steps) if args.animate_steps else None,
         )
     except (ScenarioError, UnknownGaitError) as exc:
         print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
