@@ -48,28 +48,40 @@ def _knee_sign(foot, tibia_angle, hip):
     return ca.sign(tibia_angle - _angle_of(hip - foot))
 
 
+def _guard_pose(step, share, hip_height, torso, knee_signs, p: ModelParams):
+    """Pre-impact pose on the guard: swing foot at (step, 0), hip at (share step, height)."""
+    origin = ca.vertcat(0, 0)
+    hip = ca.vertcat(share * step, hip_height)
+    q1, q2 = leg_inverse_kinematics(origin, hip, knee_signs[0], p)
+    q5, q4 = leg_inverse_kinematics(ca.vertcat(step, 0), hip, knee_signs[1], p)
+    return ca.vertcat(q1, q2, torso, q4, q5)
+
+
+def _pose_parameters(q_minus, p: ModelParams):
+    """(step, hip share of the step, hip height, knee signs) of a pose on the guard."""
+    hip, foot = model_calls(p).joints(q_minus)
+    signs = (_knee_sign(ca.vertcat(0, 0), q_minus[0], hip), _knee_sign(foot, q_minus[4], hip))
+    return foot[0], hip[0] / foot[0], hip[1], signs
+
+
+def _deformed_interior(interior_ref, q_ref, q_new, M: int):
+    """Interior columns plus (1 - k/M) dbeta_0 + (k/M) dbeta_M of the end-column changes."""
+    d_end = q_new[1:5] - q_ref[1:5]
+    d_start = ca.vertcat(q_new[3], q_new[2], q_new[1], q_new[0]) - ca.vertcat(
+        q_ref[3], q_ref[2], q_ref[1], q_ref[0]
+    )
+    return ca.horzcat(
+        *[interior_ref[:, k - 2] + (1 - k / M) * d_start + (k / M) * d_end for k in range(2, M)]
+    )
+
+
 def characterize(beta_c, beta_nom, p: ModelParams):
     """Full beta for beta_c = (torso angle at impact [rad], step length [m])."""
     M = beta_nom.shape[1] - 1
     q_nom, interior_nom = vhc.free_data(beta_nom)
-    hip_nom, foot_nom = model_calls(p).joints(q_nom)
-    origin = ca.vertcat(0, 0)
-    step = beta_c[1]
-    share = hip_nom[0] / foot_nom[0]
-    hip = ca.vertcat(share * step, hip_nom[1])
-    foot = ca.vertcat(step, 0)
-    s_st = _knee_sign(origin, q_nom[0], hip_nom)
-    s_sw = _knee_sign(foot_nom, q_nom[4], hip_nom)
-    q1, q2 = leg_inverse_kinematics(origin, hip, s_st, p)
-    q5, q4 = leg_inverse_kinematics(foot, hip, s_sw, p)
-    q_minus = ca.vertcat(q1, q2, beta_c[0], q4, q5)
-    d_end = q_minus[1:5] - q_nom[1:5]
-    d_start = ca.vertcat(q_minus[3], q_minus[2], q_minus[1], q_minus[0]) - ca.vertcat(
-        q_nom[3], q_nom[2], q_nom[1], q_nom[0]
-    )
-    interior = ca.horzcat(
-        *[interior_nom[:, k - 2] + (1 - k / M) * d_start + (k / M) * d_end for k in range(2, M)]
-    )
+    _, share, height, signs = _pose_parameters(q_nom, p)
+    q_minus = _guard_pose(beta_c[1], share, height, beta_c[0], signs, p)
+    interior = _deformed_interior(interior_nom, q_nom, q_minus, M)
     return vhc.invariant_coefficients(q_minus, interior, p)
 
 

@@ -73,6 +73,7 @@ class GaitTarget:
     nodes: int = 24
     continuation_step: float = 0.1  # [m/s]
     start_from: str | None = None  # a committed gait to degree-elevate as the start
+    speed_path: tuple[float, ...] = ()  # intermediate speeds of a continuation [m/s]
     model: str = "rabbit"
 
 
@@ -392,6 +393,18 @@ TARGETS = {
         start_from="paper",
         stance_friction_max=0.4,
     ),
+    # The far end of the "pace" knob (docs/gaits.md): as fast as the contact limits allow at
+    # the same torso angle, step length free, reached by continuation from low-torque.
+    "fast": GaitTarget(
+        "fast",
+        M=5,
+        speed=1.7,
+        torso=1.65,
+        step_length=None,
+        torque_limit=150.0,
+        start_from="low-torque",
+        speed_path=(1.15, 1.3, 1.45, 1.6),
+    ),
 }
 
 
@@ -412,6 +425,20 @@ def verify(beta: np.ndarray, target: GaitTarget, p: ModelParams) -> tuple[dict, 
     return dict(zip(zero_dynamics.MARGIN_NAMES, np.array(v).ravel().tolist())), failures, warnings
 
 
+def _continue_to(prob: GaitProblem, z, speed: float, name: str, verbose: bool, log):
+    """One continuation stage: the feasible optimum at an intermediate speed."""
+    z2, slack, _ = prob.solve_elastic(z, speed, verbose=verbose)
+    if slack > 1e-5:
+        raise GaitOptimizationError(
+            f"{name}: continuation stalled at {speed} m/s (slack {slack:.3g})"
+        )
+    z3, st = prob.solve(z2, speed, verbose=verbose)
+    if not st["success"]:
+        raise GaitOptimizationError(f"{name}: continuation at {speed} m/s: {st['return_status']}")
+    log(f"[{name}]   continuation: {speed:.3f} m/s")
+    return z3
+
+
 def optimize(target: GaitTarget, *, verbose: bool = False, log=print) -> GaitResult:
     """Phase 1 (a shape with an orbit), elastic solve (always feasible), hard solve, fine check."""
     prob = GaitProblem(target)
@@ -426,6 +453,8 @@ def optimize(target: GaitTarget, *, verbose: bool = False, log=print) -> GaitRes
         if not st["success"]:
             raise GaitOptimizationError(f"{target.name}: phase 1 failed ({st['return_status']})")
     log(f"[{target.name}]   found one at {float(prob.speed_fn(z1)):.3f} m/s; elastic solve")
+    for v in target.speed_path:
+        z1 = _continue_to(prob, z1, v, target.name, verbose, log)
     z2, slack, st = prob.solve_elastic(z1, target.speed, verbose=verbose)
     viol = {k: v for k, v in prob.violations(z2, target.speed).items() if v > 1e-6}
     if slack > 1e-5 or viol:
