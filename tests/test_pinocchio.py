@@ -1,32 +1,8 @@
 """D(q), G(q) and C(q, dq) dq against Pinocchio, built programmatically from the same TOML.
 
-The Pinocchio model is a fixed-base planar tree in the world x-y plane (x forward, y up,
-gravity (0, -g, 0)), rooted at the stance foot:
-
-    universe -> j1 stance foot (stance tibia) -> j2 stance knee (stance femur)
-             -> j3 hip (torso)  and  j4 hip (swing femur) -> j5 swing knee (swing tibia)
-
-Every joint is revolute about -z, so a positive joint angle turns its body clockwise, like
-the SPEC's angles. Each body's x axis runs along its link, away from its joint:
-
-* j1 has placement rotation Rz(pi): at r1 = 0 the stance tibia points along -x (the
-  backward horizontal), so its absolute SPEC angle is q1 = r1.
-* j2 at (l_t, 0, 0) and j3 at (l_f, 0, 0) on their parents, no rotation: the stance femur
-  and the torso point from their lower to their upper joint, q2 = r1 + r2, q3 = q2 + r3.
-* j4 at (l_f, 0, 0) on the stance femur with rotation Rz(pi): the swing femur's x axis
-  runs hip -> swing knee, i.e. along -e(q4), direction angle q4 + pi clockwise from -x,
-  so q4 + pi = q2 + pi + r4, q4 = q2 + r4; j5 at (l_f, 0, 0), the swing tibia's x axis runs
-  swing knee -> foot, along -e(q5): q5 = q4 + r5.
-
-So q_abs = T q_rel + offset with offset = 0 and
-
-    T = [[1,0,0,0,0],[1,1,0,0,0],[1,1,1,0,0],[1,1,0,1,0],[1,1,0,1,1]].
-
-Kinetic and potential energy are the same functions of the motion, so
-D_abs = T^-T D_rel T^-1, G_abs = T^-T G_rel, and generalized forces map as
-tau_abs = T^-T tau_rel (virtual work). COMs along each body's x axis: stance tibia at
-l_t - c_t from the foot, stance femur at l_f - c_f from the knee, torso at c_T from the hip,
-swing femur at c_f from the hip, swing tibia at c_t from the swing knee.
+The Pinocchio model and the map between its relative joint angles and the SPEC's absolute
+angles (q_abs = T q_rel; D_abs = T^-T D_rel T^-1, G_abs = T^-T G_rel) are derived in the
+docstring of rabbit/pinocchio_reference.py; the first test checks the map itself.
 """
 
 from __future__ import annotations
