@@ -24,7 +24,7 @@ from .gait.atlas import sweep
 from .high_level import AdaptiveDeforming, CriticAgent, knob_domain_valid
 from .hybrid import FLBSGains, HybridOptions, HybridSimulator, post_impact_orbit_state
 from .results import RunResults, format_summary, summarize, write_all
-from .scenario import KNOBS, HighLevel, Scenario, ScenarioError, load_scenario
+from .scenario import HighLevel, Scenario, ScenarioError, load_scenario
 
 
 @dataclass
@@ -342,7 +342,6 @@ def _collect(
             "share": d.share,
             "amplitude": d.amplitude,
         },
-        notes=[f"knobs available: {', '.join(KNOBS)}"],
     )
 
 

@@ -189,11 +189,11 @@ class Gait:
         return self._speed(self.beta)[1].reshape((4, self.M + 1), order="F")
 
     def nominal_characterization(self) -> np.ndarray:
-        """beta_c = (torso angle at impact [rad], step length [m]) of this gait."""
-        return self._char(self.nominal_characterization_guess(), self.beta)[1]
-
-    def nominal_characterization_guess(self) -> np.ndarray:
-        return np.array([self.beta[1, self.M], 0.5])
+        """beta_c = (torso angle at impact [rad], step length [m]) of this gait: q3- and the
+        swing-foot x of the pre-impact pose (theta-, beta_M)."""
+        q_minus = np.concatenate([[self.theta_minus], self.beta[:, self.M]])
+        points, _ = self._lib["rabbit_kinematics"](q_minus)
+        return np.array([self.beta[1, self.M], points[0, 4]])
 
     def characterize(self, beta_c) -> np.ndarray:
         """beta of the characterization map around this gait."""
