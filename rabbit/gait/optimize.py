@@ -117,6 +117,15 @@ def initial_interior(q_minus: np.ndarray, M: int, swing_lift: float = 0.35) -> n
     return np.array(cols).T
 
 
+def _ipopt(verbose: bool, max_iter: int, tol: float) -> dict:
+    return {
+        "ipopt.print_level": 5 if verbose else 0,
+        "print_time": False,
+        "ipopt.max_iter": max_iter,
+        "ipopt.tol": tol,
+    }
+
+
 class GaitProblem:
     """The NLP for one target, built once; solve() can be called from any start."""
 
@@ -272,9 +281,7 @@ class GaitProblem:
     def violations(self, z: np.ndarray, speed: float) -> dict[str, float]:
         """Largest violation of each constraint group at z (diagnostics)."""
         gv = np.array(self.g_fn(z)).ravel()
-        lb = np.array(self.lbg, dtype=float)
-        ub = np.array(self.ubg, dtype=float)
-        lb[self._speed_index] = ub[self._speed_index] = speed
+        lb, ub = (np.array(b, dtype=float) for b in self._bounds(speed))
         viol = np.maximum(lb - gv, 0) + np.maximum(gv - ub, 0)
         out: dict[str, float] = {}
         for name, v in zip(self.groups, viol):
@@ -302,19 +309,9 @@ class GaitProblem:
         verbose: bool = False,
     ):
         """Minimize effort + rho * (scaled constraint violation); feasible from any start."""
-        lbg = list(self.lbg)
-        ubg = list(self.ubg)
-        lbg[self._speed_index] = ubg[self._speed_index] = speed
+        lbg, ubg = self._bounds(speed)
         solver = ca.nlpsol(
-            "gait_elastic",
-            "ipopt",
-            self.elastic,
-            {
-                "ipopt.print_level": 5 if verbose else 0,
-                "print_time": False,
-                "ipopt.max_iter": max_iter,
-                "ipopt.tol": 1e-8,
-            },
+            "gait_elastic", "ipopt", self.elastic, _ipopt(verbose, max_iter, tol=1e-8)
         )
         x0 = np.concatenate([z0, np.zeros(self.n_slack)])
         lbx = np.concatenate([-np.inf * np.ones(len(z0)), np.zeros(self.n_slack)])
@@ -322,21 +319,20 @@ class GaitProblem:
         x = np.array(sol["x"]).ravel()
         return x[: len(z0)], float(np.sum(x[len(z0) :])), solver.stats()
 
-    def solve(self, z0: np.ndarray, speed: float, *, max_iter: int = 600, verbose: bool = False):
-        lbg = list(self.lbg)
-        ubg = list(self.ubg)
+    def _bounds(self, speed: float) -> tuple[list, list]:
+        """The constraint bounds with the speed row set to `speed`."""
+        lbg, ubg = list(self.lbg), list(self.ubg)
         lbg[self._speed_index] = ubg[self._speed_index] = speed
+        return lbg, ubg
+
+    def solve(self, z0: np.ndarray, speed: float, *, max_iter: int = 600, verbose: bool = False):
+        """The hard NLP from z0 (a feasible start, e.g. from solve_elastic)."""
+        lbg, ubg = self._bounds(speed)
         solver = ca.nlpsol(
             "gait",
             "ipopt",
             self.nlp,
-            {
-                "ipopt.print_level": 5 if verbose else 0,
-                "print_time": False,
-                "ipopt.max_iter": max_iter,
-                "ipopt.tol": 1e-9,
-                "ipopt.acceptable_tol": 1e-6,
-            },
+            {**_ipopt(verbose, max_iter, tol=1e-9), "ipopt.acceptable_tol": 1e-6},
         )
         sol = solver(x0=z0, lbg=lbg, ubg=ubg)
         stats = solver.stats()
