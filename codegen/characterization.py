@@ -85,6 +85,36 @@ def characterize(beta_c, beta_nom, p: ModelParams):
     return vhc.invariant_coefficients(q_minus, interior, p)
 
 
+def chart_size(M: int) -> int:
+    """Family chart: (step, hip share, hip height, torso angle) and the 4 (M - 2) interior."""
+    return 4 + 4 * (M - 2)
+
+
+def chart_of(beta, p: ModelParams):
+    """(chart, knee signs) of an invariant beta: the guard pose as (step length, hip share of
+    the step, hip height, torso angle at impact), then the interior columns (column-major)."""
+    q_minus, interior = vhc.free_data(beta)
+    step, share, height, signs = _pose_parameters(q_minus, p)
+    chart = ca.vertcat(step, share, height, q_minus[2], ca.vec(interior))
+    return chart, ca.vertcat(*signs)
+
+
+def family_member(chart, offsets, knees, M: int, p: ModelParams):
+    """beta at a point of a gait family's chart, deformed by offsets = (torso angle [rad],
+    step length [m]) exactly as characterize() deforms a nominal gait.
+
+    The chart keeps the pre-impact pose on the guard for any value (the pose is rebuilt by
+    leg inverse kinematics), so an interpolated chart is a valid gait description; beta_0 and
+    beta_1 come from the invariance map, so every output is exactly impact invariant.
+    """
+    step, share, height, torso = chart[0], chart[1], chart[2], chart[3]
+    interior = ca.reshape(chart[4:], 4, M - 2)
+    signs = (knees[0], knees[1])
+    q_ref = _guard_pose(step, share, height, torso, signs, p)
+    q_new = _guard_pose(step + offsets[1], share, height, torso + offsets[0], signs, p)
+    return vhc.invariant_coefficients(q_new, _deformed_interior(interior, q_ref, q_new, M), p)
+
+
 def nominal_characterization(beta_nom, p: ModelParams):
     """beta_c at which characterize() returns beta_nom: (q3-, step length)."""
     q_nom, _ = vhc.free_data(beta_nom)

@@ -11,6 +11,9 @@ from .params import ModelParams
 from .zero_dynamics import LIMIT_DOCS, MARGIN_NAMES, MARGIN_NODES, SPEED_NODES
 
 DEGREES = (3, 5)
+FAMILY_DEGREES = (5,)
+"""Degrees with the gait-family map (rabbit_gait_m<M>_family, _chart): the committed family
+is M = 5; each degree adds about 12k operations to rabbit_gait.c."""
 
 
 def beta_doc(M: int) -> str:
@@ -60,6 +63,9 @@ def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
             ),
         ],
     )
+
+    if M in FAMILY_DEGREES:
+        add_family_functions(mod, M, p)
 
     beta = ca.MX.sym("beta", 4, M + 1)
     hzd = zero_dynamics.hzd_quantities(beta, nodes, SPEED_NODES)
@@ -142,6 +148,55 @@ def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
             "stance F_y [N]",
             f"torques u1..u4 on the orbit (4x{n}) [N m]",
         ],
+    )
+
+
+def add_family_functions(mod: CModule, M: int, p: ModelParams) -> None:
+    """The gait-family map (chart, its rate along the pace knob, offsets) -> beta, dbeta/dknobs,
+    and the chart of a gait (for building families)."""
+    pre = f"rabbit_gait_m{M}"
+    bdoc = beta_doc(M)
+    n = characterization.chart_size(M)
+    chart_doc = (
+        f"family chart ({n}): step length [m], hip share of the step [-], hip height [m], "
+        f"torso angle at impact [rad], interior columns beta_2..beta_{M - 1} column-major [rad]"
+    )
+    chart = ca.SX.sym("chart", n)
+    rate = ca.SX.sym("chart_rate", n)
+    offsets = ca.SX.sym("offsets", 2)
+    knees = ca.SX.sym("knees", 2)
+    beta = characterization.family_member(chart, offsets, knees, M, p)
+    flat = ca.vec(beta)
+    args = ca.vertcat(chart, offsets)
+    seeds = ca.horzcat(ca.vertcat(rate, 0, 0), ca.DM([0] * n + [1, 0]), ca.DM([0] * n + [0, 1]))
+    jac = ca.jtimes(flat, args, seeds)  # three forward-mode directions
+    mod.add(
+        f"{pre}_family",
+        "Gait-family map: a point of the interpolated chart, deformed by (torso, step) offsets "
+        "-> impact-invariant beta and dbeta/d(pace, torso offset, step offset).",
+        [
+            ("chart", chart, chart_doc),
+            ("chart_rate", rate, "d chart / d pace at that point (the interpolant's slope)"),
+            ("offsets", offsets, "(torso angle offset [rad], step length offset [m])"),
+            ("knees", knees, "knee bend signs (stance, swing) of the family, +-1"),
+        ],
+        [
+            ("beta", beta, bdoc),
+            (
+                "jac",
+                jac,
+                f"dbeta/d(pace, torso offset, step offset) ({4 * (M + 1)}x3, rows = flat "
+                "column-major beta)",
+            ),
+        ],
+    )
+    b = ca.SX.sym("beta", 4, M + 1)
+    c, k = characterization.chart_of(b, p)
+    mod.add(
+        f"{pre}_chart",
+        "Chart of an impact-invariant gait (the inverse of the family map at zero offsets).",
+        [("beta", b, bdoc)],
+        [("chart", c, chart_doc), ("knees", k, "knee bend signs (stance, swing), +-1")],
     )
 
 

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gait import Gait
-from .scenario import KNOBS, Critic, HighLevel
+from .knobs import KnobMap
+from .scenario import Critic, HighLevel
 
 
 @dataclass
@@ -76,52 +76,108 @@ class CriticAgent:
             self.alpha = np.minimum(self.alpha + p.increase * dt, self.alpha_nominal)
 
 
-def knob_domain_valid(gait: Gait, params: HighLevel, beta_c) -> bool:
-    """beta_c within (torso_bounds, step_bounds) and its gait valid."""
-    (t_lo, t_hi), (s_lo, s_hi) = params.torso_bounds, params.step_bounds
-    if not (t_lo <= beta_c[0] <= t_hi and s_lo <= beta_c[1] <= s_hi):
-        return False
-    return gait.from_characterization(beta_c).margins().valid
+class ShapedDemand:
+    """The demand the law sees: clamped to the reachable range, then shaped by a critically
+    damped second-order filter (time constant `tau` [s]; tau = 0: only clamped).
+
+        v_r'' = (v_c - v_r) / tau^2 - 2 v_r' / tau,   v_c = clip(v_des, speed_min, speed_max)
+
+    eq. 30 gets (v_r, v_r'): with the feedforward term the model speed follows v_r with a
+    small error, so a step demand settles without the 13.5 % overshoot of the double pole of
+    eq. 30 with alpha1 = alpha2 (SPEC section 9), and beta_c(t) stays C^1.
+    """
+
+    def __init__(self, tau: float, v0: float, bounds: tuple[float, float]):
+        self.tau = tau
+        self.lo, self.hi = bounds
+        self.v = float(v0)
+        self.dv = 0.0
+
+    def clamp(self, v_des: float) -> float:
+        return min(max(v_des, self.lo), self.hi)
+
+    def update(self, v_des: float, dv_des: float, dt: float) -> tuple[float, float]:
+        """Advance by dt toward v_des (exact for a constant target); returns (v_r, v_r')."""
+        v_c = self.clamp(v_des)
+        if self.tau <= 0.0:
+            inside = self.lo < v_des < self.hi
+            self.v, self.dv = v_c, dv_des if inside else 0.0
+            return self.v, self.dv
+        w = 1.0 / self.tau
+        e0, de0 = self.v - v_c, self.dv
+        decay = math.exp(-w * dt)
+        c2 = de0 + w * e0
+        self.v = v_c + (e0 + c2 * dt) * decay
+        self.dv = (c2 - w * (e0 + c2 * dt)) * decay
+        return self.v, self.dv
+
+
+class KnobFilter:
+    """C^1 knob trajectory between high-level updates: a critically damped second-order
+    follower of the commanded knobs (time constant `tau` [s]), advanced exactly per tick.
+    The low level gets beta(k_f(t)) and its rate, so dbeta/dt never jumps (SPEC section 12:
+    jumps of dbeta/dt at the 10 ms updates put ||(y, dy)|| at 0.5-2)."""
+
+    def __init__(self, tau: float, k0: np.ndarray):
+        self.tau = tau
+        self.k = np.array(k0, dtype=float)
+        self.dk = np.zeros_like(self.k)
+
+    def advance(self, target: np.ndarray, dt: float) -> np.ndarray:
+        if self.tau <= 0.0:
+            self.dk = (target - self.k) / dt
+            self.k = target.copy()
+            return self.k
+        w = 1.0 / self.tau
+        e0 = self.k - target
+        c2 = self.dk + w * e0
+        decay = math.exp(-w * dt)
+        self.k = target + (e0 + c2 * dt) * decay
+        self.dk = (c2 - w * (e0 + c2 * dt)) * decay
+        return self.k
 
 
 @dataclass
 class HighLevelState:
-    beta_c: np.ndarray  # (torso angle at impact [rad], step length [m])
+    beta_c: np.ndarray  # the knob vector k (see rabbit.knobs)
     integral: float = 0.0  # int e dt [m]
-    speed: float = math.nan  # F(beta(beta_c)) [m/s]
-    speed_next: float = math.nan
+    speed: float = math.nan  # F(beta(k)) [m/s]
     saturated: bool = False
     saturation_events: int = 0
+    tube_limited: bool = False  # dF/dt was limited by the contact tube at the last update
 
 
 class AdaptiveDeforming:
-    """eq. 28-30 on the characterization map around a nominal gait, kept in the valid region."""
+    """eq. 28-30 on a knob map (rabbit.knobs), kept in its valid region."""
 
-    def __init__(self, nominal: Gait, knobs: tuple[str, ...], params: HighLevel):
-        self.nominal = nominal
+    def __init__(self, knobs: KnobMap, active: tuple[str, ...], params: HighLevel):
+        unknown = [k for k in active if k not in knobs.names]
+        if unknown:
+            raise ValueError(f"knobs {unknown} not available; this gait has {knobs.names}")
+        self.knobs = knobs
         self.p = params
-        self.active = np.array([KNOBS.index(k) for k in knobs])
-        self.scales = np.asarray(params.knob_scales, dtype=float)
+        self.active = np.array([knobs.names.index(k) for k in active])
+        self.scales = knobs.scales
         self._pinned = 0.0  # sign of the demand that last found no valid step
-        self.state = HighLevelState(nominal.nominal_characterization().copy())
-        self.beta = nominal.characterize(self.state.beta_c)
-        self.state.speed, self._jac, _ = nominal.speed_characterization(self.state.beta_c)
-        self.state.speed_next = self.state.speed
+        self.state = HighLevelState(knobs.start())
+        pt = knobs.evaluate(self.state.beta_c)
+        self.state.speed, self._jac, self.beta = pt.speed, pt.jac, pt.beta
 
     def valid(self, beta_c: np.ndarray) -> bool:
         """Inside the knob domain and the orbit is valid (SPEC section 5 margins)."""
-        return knob_domain_valid(self.nominal, self.p, beta_c)
+        return self.knobs.valid(beta_c)
 
     def _directions(self, demand: float) -> list[np.ndarray]:
-        """dbeta_c/dt solving J r = demand: minimum norm over all active knobs first, then
-        each active knob alone (used when the first one runs into the border)."""
+        """dk/dt solving J r = demand: minimum norm over all active knobs first (in scaled
+        knobs), then each active knob alone (used when the first one runs into the border)."""
         out = []
+        n = len(self.state.beta_c)
         for knobs in [self.active] + ([[k] for k in self.active] if len(self.active) > 1 else []):
             scale = self.scales[knobs]
             J = self._jac[knobs] * scale
             if not np.any(J):
                 continue
-            r = np.zeros(2)
+            r = np.zeros(n)
             r[knobs] = scale * np.linalg.pinv(J[None, :]).ravel() * demand
             out.append(r)
         return out
@@ -143,18 +199,33 @@ class AdaptiveDeforming:
         return lo
 
     def update(
-        self, v_des: float, dv_des: float, alpha: np.ndarray, dt: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Advance beta_c over the next dt (eq. 30, explicit Euler).
+        self,
+        v_des: float,
+        dv_des: float,
+        alpha: np.ndarray,
+        dt: float,
+        speed_bounds: tuple[float, float] | None = None,
+    ) -> np.ndarray:
+        """Advance k over the next dt (eq. 30, explicit Euler); returns the new k.
 
-        Returns (beta now, dbeta/dt): the low level moves beta linearly from beta(beta_c(t))
-        to beta(beta_c(t + dt)) over the interval, so each update starts exactly invariant.
+        A step that would leave the valid region is shortened to the border (saturation,
+        anti-windup: the integral is frozen). speed_bounds (F_lo, F_hi): the contact tube,
+        dF/dt is limited so that F(k) + dF stays inside it (or moves toward it); a limited
+        step also freezes the integral (`tube_limited`).
         """
         st = self.state
         e = st.speed - v_des
         s_h = e + alpha[0] * st.integral
         demand = dv_des - alpha[0] * e - alpha[1] * s_h
-        fraction, step = 0.0, np.zeros(2)
+        st.tube_limited = False
+        if speed_bounds is not None:
+            lo, hi = speed_bounds
+            F_next = st.speed + demand * dt
+            if F_next > hi and demand > 0:
+                demand, st.tube_limited = max(hi - st.speed, 0.0) / dt, True
+            elif F_next < lo and demand < 0:
+                demand, st.tube_limited = min(lo - st.speed, 0.0) / dt, True
+        fraction, step = 0.0, np.zeros_like(st.beta_c)
         pinned = self._pinned == np.sign(demand) != 0
         for direction in self._directions(demand):
             f = self._valid_fraction(st.beta_c, dt * direction, quick=pinned)
@@ -165,17 +236,12 @@ class AdaptiveDeforming:
         target = st.beta_c + fraction * step
         self._pinned = np.sign(demand) if fraction == 0.0 else 0.0
         was = st.saturated
-        st.saturated = fraction < 1.0
+        st.saturated = fraction < 1.0 and abs(demand) * dt > 1e-12
         if st.saturated and not was:
             st.saturation_events += 1
-        if not st.saturated:
+        if not (st.saturated or st.tube_limited):
             st.integral += e * dt
-        beta_now = self.beta
-        st.speed_next, self._jac, beta_new = self.nominal.speed_characterization(target)
+        pt = self.knobs.evaluate(target)
         st.beta_c = target
-        self.beta = beta_new
-        return beta_now, (beta_new - beta_now) / dt
-
-    def advance(self) -> None:
-        """The interval of the last update has elapsed: F now refers to the new beta_c."""
-        self.state.speed = self.state.speed_next
+        st.speed, self._jac, self.beta = pt.speed, pt.jac, pt.beta
+        return target

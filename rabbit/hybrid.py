@@ -24,6 +24,13 @@ Falls end the run with a `Fall` (time, step, cause): hip below `hip_min`, dtheta
 impact within `max_step_time`, the swing foot more than `scuff_depth` below the ground
 (it crossed y = 0 behind the stance foot, which is not an impact), or a non-finite state.
 `raise_on_fall=True` raises `FallError` instead.
+
+Friction (`HybridOptions.friction` = mu, None: not checked): at every control-rate sample and
+at the states just before and after each impact, a stance reaction with F_y > 0 and
+|F_x| / F_y > mu leaves the friction cone; so does an impact impulse with P_y <= 0 or
+|P_x| / P_y > mu. With contact = "strict" the first violation ends the run as a Fall with
+cause "slip" (steps and samples up to it are kept); with contact = "report" the run goes on
+and StepRecord.slip_ticks / impact_slip count the violations.
 """
 
 from __future__ import annotations
@@ -40,6 +47,9 @@ from ._library import Library, load_library
 
 N_SUBSTEPS_MAX = 16
 """Most RK4 substeps per call of the generated step (codegen.controller.N_SUBSTEPS_MAX)."""
+
+CONTACT_MODES = ("strict", "report")
+"""HybridOptions.contact: a friction-cone violation ends the run, or is only counted."""
 
 
 @dataclass(frozen=True)
@@ -82,13 +92,16 @@ class HybridOptions:
     dt: control tick [s]; substeps: RK4 substeps per tick (1..16); eps: boundary layer of
     tanh(S_L / eps) (eps <= 0: sign(S_L); default 0.1: sign() chatters in fixed-step RK4);
     reinit_u_at_impact: u+ = u_io(x+) (default) or keep u; event_tol: impact time [s];
-    torque_limit [N m]: plant torques saturate at +-torque_limit (None: off, as in the
-    paper; the controller does not know it); fall thresholds: hip_min [m],
+    torque_limit [N m]: plant torques saturate at +-torque_limit (None or <= 0: off, as in
+    the paper; the controller does not know it); fall thresholds: hip_min [m],
     theta_dot_min [rad/s], normal_force_min [N],
     max_step_time [s], scuff_depth [m] (swing foot below the ground behind the stance foot;
     1 cm: the paper's +100 N m disturbance pushes the foot that just lifted off 1.6 mm into
     the ground on the paper gait, a scrape rather than a fall; see StepRecord.min_foot_y);
-    record_trajectory: keep the samples at the control rate.
+    record_trajectory: keep the samples at the control rate;
+    friction: Coulomb coefficient mu of the ground (None: the friction cone is not checked);
+    contact: "strict" (a cone violation is a Fall with cause "slip") or "report" (counted in
+    StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on).
     """
 
     dt: float = 1e-3
@@ -105,6 +118,8 @@ class HybridOptions:
     torque_limit: float | None = None
     record_trajectory: bool = True
     raise_on_fall: bool = False
+    friction: float | None = None
+    contact: str = "strict"
 
     def __post_init__(self) -> None:
         if not (self.dt > 0 and math.isfinite(self.dt)):
@@ -116,17 +131,30 @@ class HybridOptions:
             )
         if not self.event_tol > 0:
             raise ValueError(f"HybridOptions.event_tol must be > 0, got {self.event_tol}")
+        if self.friction is not None and not (self.friction > 0 and math.isfinite(self.friction)):
+            raise ValueError(f"HybridOptions.friction must be > 0 or None, got {self.friction}")
+        if self.contact not in CONTACT_MODES:
+            raise ValueError(
+                f"HybridOptions.contact must be one of {', '.join(CONTACT_MODES)}, "
+                f"got {self.contact!r}"
+            )
 
 
 @dataclass(frozen=True)
 class StepRecord:
     """One single-support phase. step_length = swing-foot x at impact; speed = length / time.
 
-    peak_abs_u [N m], min_normal_force [N], max_friction_ratio |F_x / F_y| and min_foot_y
-    (lowest swing-foot height [m]: ~0 from the end points, < 0 where the foot went into the
-    ground) are taken over the control-rate samples of the step and the states just after and
-    before its impacts.
+    peak_abs_u [N m] (the controller's u), peak_abs_torque [N m] (the torque the plant
+    applied: u clipped to +-torque_limit, = peak_abs_u without a limit), min_normal_force [N],
+    max_friction_ratio |F_x / F_y| and min_foot_y (lowest swing-foot height [m]: ~0 from the
+    end points, < 0 where the foot went into the ground) are taken over the control-rate
+    samples of the step and the states just after and before its impacts.
     complete: the step began at an impact (or at a run start declared as one).
+    slip_ticks: samples of the step (the same samples) whose stance reaction left the
+    friction cone (HybridOptions.friction; 0 when not checked); impact_slip: the impulse of
+    the impact ending the step left the cone (P_y <= 0 or |P_x| / P_y > mu). In contact =
+    "strict" mode the first violation ends the run: slip_ticks stays 0, and the step whose
+    impact slipped is the last record, with impact_slip True.
     """
 
     index: int
@@ -143,6 +171,9 @@ class StepRecord:
     impulse_friction_ratio: float
     liftoff_vy: float  # old stance foot after impact [m/s]; >= 0 to lift off
     complete: bool
+    slip_ticks: int = 0
+    impact_slip: bool = False
+    peak_abs_torque: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -165,6 +196,7 @@ FALL_CAUSES = (
     "no_impact",
     "scuff",
     "diverged",
+    "slip",
 )
 
 
@@ -275,12 +307,18 @@ class _Monitor:
 @dataclass
 class _StepStats:
     peak_abs_u: float = 0.0
+    peak_abs_torque: float = 0.0
     min_normal_force: float = math.inf
     max_friction_ratio: float = 0.0
     min_foot_y: float = math.inf
+    slip_ticks: int = 0
 
-    def add(self, u: np.ndarray, mon: _Monitor) -> None:
-        self.peak_abs_u = max(self.peak_abs_u, float(np.max(np.abs(u))))
+    def add(self, u: np.ndarray, mon: _Monitor, limit: float | None = None) -> None:
+        peak = float(np.max(np.abs(u)))
+        self.peak_abs_u = max(self.peak_abs_u, peak)
+        self.peak_abs_torque = max(
+            self.peak_abs_torque, peak if limit is None else min(peak, limit)
+        )
         self.min_foot_y = min(self.min_foot_y, float(mon.foot_p[1]))
         grf = mon.grf
         fx, fy = float(grf[0]), float(grf[1])
@@ -389,9 +427,16 @@ class HybridSimulator:
         self._impact = self.library["rabbit_impact_map"]
         self._gains = self.options.gains.as_vector()
         limit = self.options.torque_limit
-        self._opts = np.array([self.options.eps, 0.0 if limit is None else float(limit)])
+        self._limit = None if limit is None or not limit > 0 else float(limit)
+        self._opts = np.array([self.options.eps, 0.0 if self._limit is None else self._limit])
 
     # ------------------------------------------------------------------ building blocks
+
+    def applied_torque(self, u) -> np.ndarray:
+        """The joint torque the plant applies for the controller's u: u clipped to
+        +-torque_limit (the saturation in the generated vector field), u without a limit."""
+        u = np.asarray(u, dtype=float)
+        return u.copy() if self._limit is None else np.clip(u, -self._limit, self._limit)
 
     def u_io(self, q, dq, beta, dbeta=None) -> np.ndarray:
         """Input-output linearizing u (S_L = 0) at (q, dq) [N m]."""
@@ -512,7 +557,7 @@ class HybridSimulator:
             [],
             _Recorder(o.record_trajectory),
         )
-        w.stats.add(x[10:14], mon)
+        w.stats.add(x[10:14], mon, self._limit)
         w.rec.add(w.t, x, w.step, mon)
         w.fall = self._check(w)
         t_end = math.inf if t_final is None else t_final
@@ -541,7 +586,7 @@ class HybridSimulator:
             if self._tick(w, t_next - w.t, n_steps):
                 break
             w.t = t_next
-            w.stats.add(w.x[10:14], w.mon)
+            w.stats.add(w.x[10:14], w.mon, self._limit)
             w.rec.add(w.t, w.x, w.step, w.mon)
             w.fall = w.fall or self._check(w)
         if w.fall is not None and o.raise_on_fall:
@@ -550,7 +595,8 @@ class HybridSimulator:
         return HybridResult(w.steps, w.rec.trajectory(), w.fall, final, w.n_ticks)
 
     def _tick(self, w: _Walk, dt: float, n_steps: int | None) -> bool:
-        """Advance w by dt, through an impact if there is one; True when n_steps are done."""
+        """Advance w by dt, through an impact if there is one; True when n_steps are done or
+        (strict contact) the stance foot slipped at the impact, with w.fall set."""
         w.n_ticks += 1
         w.impacted = False
         beta, dbeta, tau = w.cmd.beta, w.cmd.dbeta, w.cmd.tau_dist
@@ -560,14 +606,23 @@ class HybridSimulator:
             s = self.locate_impact(w.x, beta, dbeta, tau, dt, g0)
             xm, beta_m, mon_m = self.integrate(w.x, beta, dbeta, tau, s)
             if float(mon_m.foot_p[0]) > 0.0:  # else: behind the stance foot, see _check
-                w.stats.add(xm[10:14], mon_m)
-                x_plus = self._impact_step(w, w.t + s, xm, beta_m, float(mon_m.foot_p[0]))
-                mon_p = self.monitor(x_plus, beta_m, dbeta, tau)
-                w.stats.add(x_plus[10:14], mon_p)
-                w.impacted = True
-                if n_steps is not None and len(w.steps) >= n_steps:
-                    w.t, w.x, w.mon, w.cmd.beta = w.t + s, x_plus, mon_p, beta_m
+                t_imp = w.t + s
+                w.stats.add(xm[10:14], mon_m, self._limit)
+                slip = self._stance_slip(w, mon_m, t_imp, "just before the impact")
+                if slip is not None:  # strict: stop at the pre-impact state, no impact
+                    w.t, w.x, w.mon, w.cmd.beta = t_imp, xm, mon_m, beta_m
                     w.rec.add(w.t, w.x, w.step, w.mon)
+                    w.fall = slip
+                    return True
+                x_plus, slip = self._impact_step(w, t_imp, xm, beta_m, float(mon_m.foot_p[0]))
+                mon_p = self.monitor(x_plus, beta_m, dbeta, tau)
+                w.stats.add(x_plus[10:14], mon_p, self._limit)
+                w.impacted = True
+                slip = slip or self._stance_slip(w, mon_p, t_imp, "just after the impact")
+                if slip is not None or (n_steps is not None and len(w.steps) >= n_steps):
+                    w.t, w.x, w.mon, w.cmd.beta = t_imp, x_plus, mon_p, beta_m
+                    w.rec.add(w.t, w.x, w.step, w.mon)
+                    w.fall = slip
                     return True
                 if dt - s > 0.0:
                     x1, beta1, mon1 = self.integrate(x_plus, beta_m, dbeta, tau, dt - s)
@@ -576,8 +631,12 @@ class HybridSimulator:
         w.x, w.mon, w.cmd.beta = x1, mon1, beta1
         return False
 
-    def _impact_step(self, w: _Walk, t_imp, xm, beta_m, length) -> np.ndarray:
-        """Apply the impact map at xm, close the step record, start the next; returns x+."""
+    def _impact_step(self, w: _Walk, t_imp, xm, beta_m, length) -> tuple[np.ndarray, Fall | None]:
+        """Apply the impact map at xm, close the step record, start the next.
+
+        Returns x+ and, in strict contact mode, the slip Fall of an impulse outside the
+        friction cone (in the new step, at t_imp; the closed step is kept).
+        """
         q_plus, dq_plus, impulse, liftoff = self._impact(xm[0:5], xm[5:10])
         if self.options.reinit_u_at_impact:
             u_plus = self._u_io(q_plus, dq_plus, beta_m, w.cmd.dbeta, self._gains)[0]
@@ -585,6 +644,9 @@ class HybridSimulator:
             u_plus = xm[10:14].copy()
         duration = t_imp - w.t_step_start
         fn = float(impulse[1])
+        impulse_ratio = abs(float(impulse[0])) / fn if fn > 0 else math.inf
+        mu = self.options.friction
+        impact_slip = mu is not None and not impulse_ratio <= mu
         w.steps.append(
             StepRecord(
                 index=w.step,
@@ -598,13 +660,50 @@ class HybridSimulator:
                 max_friction_ratio=w.stats.max_friction_ratio,
                 min_foot_y=w.stats.min_foot_y,
                 impulse=impulse,
-                impulse_friction_ratio=abs(float(impulse[0])) / fn if fn > 0 else math.inf,
+                impulse_friction_ratio=impulse_ratio,
                 liftoff_vy=float(liftoff[1]),
                 complete=w.complete,
+                slip_ticks=w.stats.slip_ticks,
+                impact_slip=impact_slip,
+                peak_abs_torque=w.stats.peak_abs_torque,
             )
         )
         w.step, w.t_step_start, w.complete, w.stats = w.step + 1, t_imp, True, _StepStats()
-        return np.concatenate([q_plus, dq_plus, u_plus])
+        slip = None
+        if impact_slip and self.options.contact == "strict":
+            what = (
+                f"impact impulse |P_x| / P_y = {impulse_ratio:.4f} > mu = {mu:g}"
+                if fn > 0
+                else f"impact impulse P_y = {fn:.4g} N s <= 0"
+            )
+            slip = Fall(
+                t_imp,
+                w.step,
+                "slip",
+                f"{what} at t = {t_imp:.4f} s (impact; P = ({float(impulse[0]):.3f}, "
+                f"{fn:.3f}) N s on the new stance foot)",
+            )
+        return np.concatenate([q_plus, dq_plus, u_plus]), slip
+
+    def _stance_slip(self, w: _Walk, mon: _Monitor, t: float, where: str) -> Fall | None:
+        """The stance friction cone at a sample: a violation (F_y > 0, |F_x| / F_y > mu) is
+        counted in the step's slip_ticks; in strict contact mode it is also a slip Fall."""
+        mu = self.options.friction
+        if mu is None:
+            return None
+        fx, fy = float(mon.grf[0]), float(mon.grf[1])
+        if not (fy > 0.0 and abs(fx) / fy > mu):
+            return None
+        w.stats.slip_ticks += 1
+        if self.options.contact != "strict":
+            return None
+        return Fall(
+            t,
+            w.step,
+            "slip",
+            f"stance friction ratio |F_x| / F_y = {abs(fx) / fy:.4f} > mu = {mu:g} at "
+            f"t = {t:.4f} s (stance, {where}; F = ({fx:.1f}, {fy:.1f}) N)",
+        )
 
     def _check(self, w: _Walk) -> Fall | None:
         """The fall criteria at the current sample."""
@@ -632,7 +731,9 @@ class HybridSimulator:
             )
         elif w.t - w.t_step_start > o.max_step_time:
             fall = ("no_impact", f"no impact within {o.max_step_time} s of the step start")
-        return None if fall is None else Fall(w.t, w.step, *fall)
+        if fall is None:
+            return self._stance_slip(w, mon, w.t, "at a control tick")
+        return Fall(w.t, w.step, *fall)
 
 
 def _or_zeros(value, shape) -> np.ndarray:

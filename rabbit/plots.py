@@ -69,6 +69,7 @@ STEP_COLUMNS = (
     "alpha2",
 )
 OPTIONAL_STEP_COLUMNS = (
+    "pace",
     "step_length_c",
     "peak_abs_u",
     "min_normal_force",
@@ -94,6 +95,7 @@ OPTIONAL_TRAJECTORY_ARRAYS: dict[str, tuple[int, ...] | None] = {
     "tau_dist": (4,),
     "y_norm": None,
     "stance_foot_x": None,
+    "pace": None,
 }
 
 DPI = 120
@@ -727,8 +729,13 @@ def plot_characterization(run: Run) -> Figure:
     measured always)."""
     traj, s = run.trajectory, run.steps
     columns = _beta_c_columns(run)
-    fig = _figure(12, 6.5)
-    ax_torso, ax_len = fig.subplots(2, 1, sharex=True)
+    pace = traj.get("pace")
+    has_pace = pace is not None and np.isfinite(pace).any()
+    fig = _figure(12, 9.5 if has_pace else 6.5)
+    axes = fig.subplots(3 if has_pace else 2, 1, sharex=True)
+    ax_torso, ax_len = axes[-2], axes[-1]
+    if has_pace:
+        _plot_pace(axes[0], run)
     if "torso" in columns:
         ax_torso.plot(
             traj["t"],
@@ -761,7 +768,9 @@ def plot_characterization(run: Run) -> Figure:
         if "step_length" in run.knobs
         else "not a knob: measured only"
     )
-    ax_torso.set_title(f"Characterization parameters $\\beta_c$ — {run.title}")
+    (axes[0] if has_pace else ax_torso).set_title(
+        f"Characterization parameters $\\beta_c$ — {run.title}"
+    )
 
     if "step_length" in run.knobs:
         if "step_length" in columns:
@@ -801,6 +810,28 @@ def plot_characterization(run: Run) -> Figure:
     ax_len.set_title(f"Step length ({knob_text})", fontsize=10)
     ax_len.grid(True, alpha=0.3)
     return fig
+
+
+def _plot_pace(ax, run: Run) -> None:
+    """The gait-family knob: pace [m/s] (F at zero offsets equals the pace at every member)."""
+    traj, s = run.trajectory, run.steps
+    ax.plot(traj["t"], traj["pace"], color="tab:purple", lw=1.4, label="pace knob (control rate)")
+    if "pace" in s:
+        ax.plot(
+            s["t_impact"],
+            s["pace"],
+            ls="none",
+            marker="o",
+            ms=3.5,
+            mfc="none",
+            color="indigo",
+            label="at each impact (steps.csv)",
+        )
+    extra = _time_decorations(ax, run)
+    _legend(ax, extra, outside=True, anchor_x=1.1)
+    _at_least_span(ax, 0.02)
+    ax.set_ylabel("pace [m/s]")
+    ax.grid(True, alpha=0.3)
 
 
 def _pulses(x: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ STEP_COLUMNS = (
     "v_actual",
     "v_desired",
     "v_recommended",
+    "pace",
     "torso",
     "step_length_c",
     "psi",
@@ -28,13 +29,20 @@ STEP_COLUMNS = (
     "max_friction_ratio",
     "saturated",
     "disturbed",
+    "slip_ticks",
+    "impact_slip",
 )
 SETTLE_TOL = 0.02
 
 
 @dataclass
 class RunResults:
-    """Everything a run produced (also when it ended in a fall)."""
+    """Everything a run produced (also when it ended in a fall).
+
+    plant: {engine, torque_limit (None: off), friction, contact} of the simulated robot
+    (rabbit.scenario.Plant), or None. Step rows may carry slip_ticks and impact_slip (0/1):
+    friction-cone violations counted in contact = "report" mode.
+    """
 
     scenario: str
     gait: str
@@ -49,6 +57,7 @@ class RunResults:
     demand_changes: list = field(default_factory=list)
     disturbance: dict | None = None
     notes: list = field(default_factory=list)
+    plant: dict | None = None
 
 
 def write_steps_csv(rows: list[dict], path: Path) -> None:
@@ -144,6 +153,9 @@ def summarize(res: RunResults) -> dict:
         "saturated_steps": int(sat.sum()),
         "max_tracking_error": float(np.max(traj["y_norm"])) if len(traj["y_norm"]) else math.nan,
         "disturbance": res.disturbance,
+        "plant": res.plant,
+        "slip_ticks": int(sum(r.get("slip_ticks", 0) for r in rows)),
+        "impact_slips": int(sum(bool(r.get("impact_slip", 0)) for r in rows)),
         "simulated_time": res.simulated_time,
         "wall_time": res.wall_time,
         "real_time_factor": res.simulated_time / res.wall_time if res.wall_time > 0 else math.nan,
@@ -195,6 +207,12 @@ def format_summary(summary: dict) -> str:
         f"{summary['max_friction_ratio']:.3f}, max ||(y, dy)|| "
         f"{summary['max_tracking_error']:.2e}"
     )
+    slips, impact_slips = summary.get("slip_ticks", 0), summary.get("impact_slips", 0)
+    mode = (summary.get("plant") or {}).get("contact", "report")
+    if (slips or impact_slips) and mode != "strict":  # strict: the slip is the fall below
+        lines.append(
+            f"friction cone violated in {slips} ticks and at {impact_slips} impacts ({mode} mode)"
+        )
     if summary["fell"]:
         f = summary["fall"]
         lines.append(

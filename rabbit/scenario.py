@@ -1,15 +1,21 @@
-"""Scenarios as TOML files: demand, knobs, controller settings, disturbance, actuator limits.
+"""Scenarios as TOML files: demand, knobs, controller settings, disturbance, the plant.
 
 Built-in scenarios live in rabbit/scenarios/NAME.toml (paper-step, paper-sine,
 paper-disturbance, SPEC section 8); any other file can be given by path. Every key is
 validated on load; errors name the file, the key and the problem.
+
+The `[plant]` table (`Plant`) holds the simulated robot to physics: engine = "rigid",
+model = "" (the controller's model), torque_limit = 150 N m (on by default; 0 = off),
+friction = 0.7 (mu) and contact = "strict" (a friction-cone violation is a fall with cause
+"slip") or "report" (counted). The older top-level `torque_limit` key still works: it sets
+plant.torque_limit (an error when [plant] gives a different one).
 """
 
 from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 if sys.version_info >= (3, 11):
@@ -18,7 +24,11 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
-KNOBS = ("torso", "step_length")
+KNOBS = ("pace", "torso", "step_length")
+"""Knob names: `pace` moves along a gait family (rabbit.gait.family); `torso` and
+`step_length` deform the gait (absolute on a single gait, offsets on a family)."""
+PLANT_ENGINES = ("rigid",)
+PLANT_CONTACTS = ("strict", "report")
 
 
 class ScenarioError(ValueError):
@@ -65,17 +75,29 @@ class Demand:
 @dataclass(frozen=True)
 class HighLevel:
     """Adaptive deforming law (eq. 28-30): alpha1, alpha2 nominal [1/s]; update period [s];
-    knob_scales (torso [rad], step length [m]): units of the pseudo-inverse over two knobs;
-    torso_bounds [rad], step_bounds [m]: the knob domain (a torso lean beyond about 0.6 rad
-    or step lengths outside it are not sensible even where the margins allow them)."""
+    knob_scales (torso [rad], step length [m]) and pace_scale [m/s]: units of the
+    pseudo-inverse over several knobs; torso_bounds [rad], step_bounds [m]: the knob domain
+    in absolute torso angle at impact and step length (a torso lean beyond about 0.6 rad or
+    step lengths outside it are not sensible even where the margins allow them).
+    demand_filter [s]: time constant of the critically damped shaping of the demand (0:
+    off; rabbit.high_level.ShapedDemand); knob_filter [s]: time constant of the C^1 knob
+    follower between updates (0: off, beta moves linearly; rabbit.high_level.KnobFilter).
+    speed_tube [-]: F(k) is kept within (1 +- speed_tube) of the robot's speed relative to
+    its orbit (measured every update as dtheta/dt over the orbit's at the same theta), so
+    the robot never runs more than that off the orbit of the gait it is on; the family's
+    members hold the contact limits over +-10 % (0: off, the paper's law)."""
 
     alpha1: float = 0.3
     alpha2: float = 0.3
     update_period: float = 0.01
     saturation_bisections: int = 6
     knob_scales: tuple[float, ...] = (0.3, 0.05)
+    pace_scale: float = 0.3
     torso_bounds: tuple[float, ...] = (1.1, 2.2)
     step_bounds: tuple[float, ...] = (0.3, 0.9)
+    demand_filter: float = 0.4
+    knob_filter: float = 0.02
+    speed_tube: float = 0.08
 
 
 @dataclass(frozen=True)
@@ -131,10 +153,40 @@ class Disturbance:
 
 
 @dataclass(frozen=True)
+class Plant:
+    """The simulated robot the controller walks, held to physics (the `[plant]` table).
+
+    engine: "rigid", the generated rigid-body model with impulsive impacts (the only engine
+    now; "mujoco" is planned). model: "" = the controller's own model (a different plant
+    model is not supported yet). torque_limit [N m]: actuator saturation, the plant applies
+    u clipped to +-torque_limit (the controller does not know it); 0 turns it off (as in the
+    paper). friction: Coulomb mu (> 0) of the ground; the stance reaction and each impact
+    impulse are checked against the cone every tick. contact: "strict" (a cone violation
+    ends the run as a fall with cause "slip") or "report" (the run goes on; violations are
+    counted per step as slip_ticks and impact_slip).
+    """
+
+    engine: str = "rigid"
+    model: str = ""
+    torque_limit: float = 150.0
+    friction: float = 0.7
+    contact: str = "strict"
+
+    @property
+    def saturation(self) -> float | None:
+        """torque_limit [N m], or None when it is off (torque_limit = 0)."""
+        return float(self.torque_limit) if self.torque_limit > 0 else None
+
+
+@dataclass(frozen=True)
 class Scenario:
+    """A scenario (see the module doc). `torque_limit` reads the plant's actuator saturation
+    (plant.saturation: None when off); the keyword Scenario(..., torque_limit=L) of older
+    code still sets plant.torque_limit (None or 0: off)."""
+
     name: str
     description: str = ""
-    gait: str = "paper"
+    gait: str = "family"
     steps: int = 30
     knobs: tuple[str, ...] = ("torso",)
     demand: Demand = field(default_factory=Demand)
@@ -142,8 +194,40 @@ class Scenario:
     critic: Critic = field(default_factory=Critic)
     low_level: LowLevel = field(default_factory=LowLevel)
     disturbance: Disturbance | None = None
-    torque_limit: float | None = None  # actuator saturation [N m]; None: off (the paper)
+    plant: Plant = field(default_factory=Plant)
     source: str = ""
+
+    @property
+    def torque_limit(self) -> float | None:
+        """The plant's actuator saturation [N m] (plant.saturation); None when off."""
+        return self.plant.saturation
+
+
+_UNSET = object()
+_dataclass_init = Scenario.__init__
+
+
+def _scenario_init(self, *args, torque_limit=_UNSET, **kw) -> None:
+    """The dataclass __init__, plus the older keyword torque_limit (None: off), which sets
+    plant.torque_limit and must agree with a non-default plant.torque_limit given with it."""
+    if torque_limit is not _UNSET:
+        if len(args) > [f.name for f in fields(Scenario)].index("plant"):
+            raise TypeError("Scenario(torque_limit=...) needs `plant` by keyword")
+        value = 0.0 if torque_limit is None else float(torque_limit)
+        if not (value >= 0 and math.isfinite(value)):
+            raise ScenarioError(f"Scenario.torque_limit must be >= 0 or None, got {torque_limit}")
+        plant = kw.get("plant", Plant())
+        if plant.torque_limit not in (Plant.torque_limit, value):
+            raise ScenarioError(
+                f"Scenario(torque_limit={torque_limit}) disagrees with plant.torque_limit = "
+                f"{plant.torque_limit}; give only plant"
+            )
+        kw["plant"] = replace(plant, torque_limit=value)
+    _dataclass_init(self, *args, **kw)
+
+
+_scenario_init.__qualname__ = "Scenario.__init__"
+Scenario.__init__ = _scenario_init  # type: ignore[method-assign]
 
 
 _TABLES = {
@@ -152,8 +236,12 @@ _TABLES = {
     "critic": Critic,
     "low_level": LowLevel,
     "disturbance": Disturbance,
+    "plant": Plant,
 }
 _TOP = ("name", "description", "gait", "steps", "knobs", "torque_limit", *_TABLES)
+
+
+_NONNEGATIVE = ("error_floor", "rate_band", "demand_filter", "knob_filter", "speed_tube")
 
 
 def _err(path, key, problem) -> ScenarioError:
@@ -218,14 +306,16 @@ def _table(path, name, cls, raw):
             out[k] = tuple(_finite(path, key, x, positive=not nonneg) for x in v)
         elif isinstance(default, int):
             out[k] = _integer(path, key, v, minimum=1 if k == "substeps" else 0)
+        elif cls is Plant and k == "torque_limit":
+            out[k] = _torque_limit(path, key, v)
         else:
             signed = k in ("amplitude",)
             out[k] = _finite(
                 path,
                 key,
                 v,
-                positive=not signed and k not in ("error_floor", "rate_band"),
-                nonneg=k in ("error_floor", "rate_band"),
+                positive=not signed and k not in _NONNEGATIVE,
+                nonneg=k in _NONNEGATIVE,
             )
     obj = cls(**out)
     _check_table(path, name, obj)
@@ -244,6 +334,31 @@ def _check_table(path, name, obj) -> None:
         raise _err(path, "critic.alpha_min", "must be > 0")
     if isinstance(obj, LowLevel) and obj.substeps > 16:
         raise _err(path, "low_level.substeps", f"must be <= 16, got {obj.substeps}")
+    if isinstance(obj, Plant):
+        if obj.engine == "mujoco":
+            raise _err(
+                path,
+                "plant.engine",
+                'the MuJoCo plant is not available yet; use engine = "rigid"',
+            )
+        if obj.engine not in PLANT_ENGINES:
+            allowed = ", ".join(repr(e) for e in PLANT_ENGINES)
+            raise _err(path, "plant.engine", f"must be one of {allowed}, got {obj.engine!r}")
+        if obj.model != "":
+            raise _err(
+                path,
+                "plant.model",
+                f"a plant model different from the controller's is not supported yet "
+                f'(got {obj.model!r}); leave it out or set model = ""',
+            )
+        if obj.contact not in PLANT_CONTACTS:
+            allowed = ", ".join(repr(c) for c in PLANT_CONTACTS)
+            raise _err(path, "plant.contact", f"must be one of {allowed}, got {obj.contact!r}")
+
+
+def _torque_limit(path, key, v) -> float:
+    """An actuator saturation [N m]: a finite number >= 0, 0 = off."""
+    return _finite(path, key, v, nonneg=True)
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
@@ -286,15 +401,24 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         knobs = raw["knobs"]
         if not (
             isinstance(knobs, list)
-            and 1 <= len(knobs) <= 2
+            and 1 <= len(knobs) <= len(KNOBS)
             and all(k in KNOBS for k in knobs)
             and len(set(knobs)) == len(knobs)
         ):
-            raise _err(path, "knobs", f"must be 1 or 2 of {KNOBS}, got {knobs!r}")
+            raise _err(path, "knobs", f"must be 1 to 3 distinct of {KNOBS}, got {knobs!r}")
         kw["knobs"] = tuple(knobs)
-    if "torque_limit" in raw:
-        kw["torque_limit"] = _finite(path, "torque_limit", raw["torque_limit"], positive=True)
     for name, cls in _TABLES.items():
         if name in raw:
             kw[name] = _table(path, name, cls, raw[name])
+    if "torque_limit" in raw:  # the older top-level key: the plant's torque limit
+        legacy = _torque_limit(path, "torque_limit", raw["torque_limit"])
+        plant = kw.get("plant", Plant())
+        if "torque_limit" in raw.get("plant", {}) and plant.torque_limit != legacy:
+            raise _err(
+                path,
+                "torque_limit",
+                f"{legacy:g} disagrees with plant.torque_limit = {plant.torque_limit:g}; "
+                "give only plant.torque_limit",
+            )
+        kw["plant"] = replace(plant, torque_limit=legacy)
     return Scenario(**kw)

@@ -19,10 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .gait import Gait, UnknownGaitError
+from .gait import Gait, UnknownGaitError, load_gait
 from .gait.atlas import sweep
-from .high_level import AdaptiveDeforming, CriticAgent, knob_domain_valid
+from .gait.family import GaitFamily
+from .high_level import AdaptiveDeforming, CriticAgent, KnobFilter, ShapedDemand
 from .hybrid import FLBSGains, HybridOptions, HybridSimulator, post_impact_orbit_state
+from .knobs import KnobMap, knob_map
 from .results import RunResults, format_summary, summarize, write_all
 from .scenario import HighLevel, Scenario, ScenarioError, load_scenario
 
@@ -41,43 +43,67 @@ class _Log:
     per_step: list = field(default_factory=list)
 
 
-def reachable_range(gait: Gait, knobs: tuple[str, ...], params: HighLevel, n: int = 25) -> dict:
-    """Speed range of the valid region (inside the knob domain) around the nominal.
+def _march(ok, start: float, step: float, limit: int = 2000) -> float:
+    """The last value from `start` in increments of `step` where ok() holds, then the border
+    bisected to 2^-20 of the increment."""
+    good = start
+    for _ in range(limit):
+        if not ok(good + step):
+            break
+        good += step
+    bad = good + step
+    for _ in range(20):
+        mid = 0.5 * (good + bad)
+        good, bad = (mid, bad) if ok(mid) else (good, mid)
+    return float(good)
 
-    Torso alone: march from the nominal in 0.01 rad steps to the first invalid gait, then
-    bisect the border. Two knobs: the connected valid region of an atlas sweep over the
-    knob domain.
+
+def reachable_range(knobs: KnobMap, active: tuple[str, ...], params: HighLevel, n: int = 25):
+    """Speed range of the valid region (inside the knob domain) around the start.
+
+    A family with the pace knob: march along the pace (offsets at their start, zero) from
+    the start to the first invalid gait both ways, then bisect the border; other active
+    knobs can add a little at the ends (`basis` says so). Torso alone on one gait: the same
+    along the torso angle. Two knobs on one gait: the connected valid region of an atlas
+    sweep over the knob domain.
     """
-    bc = gait.nominal_characterization()
+    k0 = knobs.start()
 
-    def ok(torso: float, step: float) -> bool:
-        return knob_domain_valid(gait, params, np.array([torso, step]))
+    def along(index: int, step: float) -> dict:
+        def ok(v: float) -> bool:
+            k = k0.copy()
+            k[index] = v
+            return knobs.valid(k)
 
-    if knobs == ("torso",):
-        ends = {}
-        for sign, key in ((-1, "low"), (1, "high")):
-            good = bc[0]
-            while ok(good + sign * 0.01, bc[1]):
-                good += sign * 0.01
-            bad = good + sign * 0.01
-            for _ in range(20):
-                mid = 0.5 * (good + bad)
-                good, bad = (mid, bad) if ok(mid, bc[1]) else (good, mid)
-            ends[key] = float(good)
-        speeds = [gait.from_characterization([t, bc[1]]).hzd()["speed"] for t in ends.values()]
+        ends = [_march(ok, float(k0[index]), sign * step) for sign in (-1, 1)]
+        speeds = []
+        for v in ends:
+            k = k0.copy()
+            k[index] = v
+            speeds.append(knobs.evaluate(k).speed)
+        name = knobs.names[index]
         return {
-            "knobs": list(knobs),
+            "knobs": list(active),
+            "basis": name,
             "speed_min": min(speeds),
             "speed_max": max(speeds),
-            "torso_min": ends["low"],
-            "torso_max": ends["high"],
+            f"{name}_min": min(ends),
+            f"{name}_max": max(ends),
         }
-    torso = np.linspace(*params.torso_bounds, 2 * n + 1) if "torso" in knobs else bc[:1]
+
+    if "pace" in active:
+        return along(0, 0.01)
+    if tuple(active) == ("torso",):
+        return along(0, 0.01)
+    gait = knobs.gait
+    bc = k0
+    torso = np.linspace(*params.torso_bounds, 2 * n + 1) if "torso" in active else bc[:1]
     steps = np.linspace(*params.step_bounds, 2 * n + 1)
     at = sweep(gait, np.union1d(torso, bc[:1]), np.union1d(steps, bc[1:2]))
     region = at.connected_valid()
     return {
-        "knobs": list(knobs),
+        "knobs": list(active),
+        "basis": "atlas",
         "speed_min": float(at.speed[region].min()),
         "speed_max": float(at.speed[region].max()),
         "cells": int(region.sum()),
@@ -85,13 +111,28 @@ def reachable_range(gait: Gait, knobs: tuple[str, ...], params: HighLevel, n: in
 
 
 class _Controller:
-    """The hook: critic every tick, high level every update period, disturbance pulses."""
+    """The hook: critic every tick, high level every update period, disturbance pulses.
 
-    def __init__(self, sc: Scenario, gait: Gait, dt: float, reachable: dict, log_fn):
-        self.sc, self.gait, self.dt = sc, gait, dt
-        self.hl = AdaptiveDeforming(gait, sc.knobs, sc.high_level)
-        self.critic = CriticAgent(sc.critic, (sc.high_level.alpha1, sc.high_level.alpha2))
-        self.every = max(1, round(sc.high_level.update_period / dt))
+    Every update period the demand is clamped to the reachable range and shaped
+    (ShapedDemand), and eq. 30 gives the knob vector at the end of the period; every tick
+    the low level gets beta(k_f) and its rate, k_f following the command C^1 (KnobFilter).
+    """
+
+    def __init__(self, sc: Scenario, knobs: KnobMap, dt: float, reachable: dict, log_fn):
+        self.sc, self.knobs, self.dt = sc, knobs, dt
+        hp = sc.high_level
+        self.hl = AdaptiveDeforming(knobs, sc.knobs, hp)
+        self.critic = CriticAgent(sc.critic, (hp.alpha1, hp.alpha2))
+        self.every = max(1, round(hp.update_period / dt))
+        self.period = self.every * dt
+        bounds = (reachable["speed_min"], reachable["speed_max"])
+        self.shaper = ShapedDemand(hp.demand_filter, self.hl.state.speed, bounds)
+        self.follower = KnobFilter(hp.knob_filter, self.hl.state.beta_c)
+        self.k_cmd = self.hl.state.beta_c.copy()
+        self.k_from = self.k_cmd.copy()
+        self.beta_now = knobs.beta(self.k_cmd)
+        self._orbit = knobs.library[f"rabbit_gait_m{knobs.M}_orbit"]
+        self.excess = 1.0
         self.k = 0
         self.step = 0
         self.log = _Log()
@@ -99,11 +140,11 @@ class _Controller:
         self.say = log_fn
         self.step_saturated = False
         self.step_disturbed = False
-        self.t_pred = gait.hzd()["step_time"]
+        self.t_pred = Gait(self.beta_now, library=knobs.library).hzd()["step_time"]
         self.warned_segment = None
 
-    def _phase(self, tick) -> float:
-        beta = self.hl.beta
+    @staticmethod
+    def _phase(tick, beta) -> tuple[float, float]:
         M = beta.shape[1] - 1
         th_p, th_m = beta[3, M], beta[3, 0]
         s = (tick.x[0] - th_p) / (th_m - th_p)
@@ -111,25 +152,26 @@ class _Controller:
 
     def __call__(self, tick, cmd) -> None:
         if tick.step != self.step:
-            self._close_step(tick)
+            self._close_step(tick.step)
         e_psi = math.sqrt(float(tick.y @ tick.y + tick.dy @ tick.dy))
         self.critic.update(e_psi, self.dt)
-        sigma, dsigma = self._phase(tick)
+        sigma, dsigma = self._phase(tick, cmd.beta)
         s = tick.step + sigma
         demand = self.sc.demand
         v_des = demand.value(s)
         if self.k % self.every == 0:
-            if self.k:
-                self.hl.advance()
-            beta_now, dbeta = self.hl.update(
-                v_des, demand.derivative(s) * dsigma, self.critic.alpha, self.every * self.dt
+            v_r, dv_r = self.shaper.update(v_des, demand.derivative(s) * dsigma, self.period)
+            self.k_from = self.k_cmd
+            self.k_cmd = self.hl.update(
+                v_r, dv_r, self.critic.alpha, self.period, self._tube(tick, cmd.beta)
             )
-            cmd.beta[...] = beta_now
-            cmd.dbeta[...] = dbeta
-            self.step_saturated |= self.hl.state.saturated
-            if self.hl.state.saturated:
+            out_of_range = self.shaper.clamp(v_des) != v_des
+            saturated = self.hl.state.saturated or out_of_range
+            self.step_saturated |= saturated
+            if out_of_range:
                 self._warn_saturation(tick.step, v_des)
         self.k += 1
+        self._command(cmd)
         d = self.sc.disturbance
         on = (
             d is not None
@@ -140,34 +182,74 @@ class _Controller:
         self.step_disturbed |= on
         lg = self.log
         lg.t.append(tick.t)
-        lg.beta_c.append(self.hl.state.beta_c.copy())
+        lg.beta_c.append(self.follower.k.copy())
         lg.psi.append(self.critic.s.psi)
         lg.alpha.append(self.critic.alpha.copy())
         lg.v_des.append(v_des)
         lg.tau.append(cmd.tau_dist.copy())
         lg.y_norm.append(e_psi)
 
+    def _tube(self, tick, beta) -> tuple[float, float] | None:
+        """(F_lo, F_hi): the orbit speeds that keep the robot within speed_tube of its orbit.
+
+        r = dtheta/dt over the orbit's dtheta/dt at the same theta (rabbit_gait_m<M>_orbit);
+        a gait with speed F' puts the robot at about r F / F' of its orbit (F the current
+        speed map), so F' in [r F / (1 + tube), r F / (1 - tube)].
+        """
+        tube = self.sc.high_level.speed_tube
+        if tube <= 0.0:
+            return None
+        orbit = self._orbit(beta)
+        order = np.argsort(np.ravel(orbit[1]))
+        theta, theta_dot = np.ravel(orbit[1])[order], np.ravel(orbit[2])[order]
+        th = float(tick.x[0])
+        if not (theta[0] <= th <= theta[-1]) or tick.impact:
+            return None
+        r = float(tick.x[5]) / float(np.interp(th, theta, theta_dot))
+        F = self.hl.state.speed
+        self.excess = r
+        return r * F / (1.0 + tube), r * F / max(1.0 - tube, 1e-6)
+
+    def _command(self, cmd) -> None:
+        """beta over the next tick: from beta(k_f(t)) to beta(k_f(t + dt))."""
+        if self.sc.high_level.knob_filter > 0.0:
+            k_next = self.follower.advance(self.k_cmd, self.dt)
+        else:
+            phase = ((self.k - 1) % self.every + 1) / self.every
+            k_next = self.k_from + phase * (self.k_cmd - self.k_from)
+            self.follower.k = k_next
+        beta_next = self.knobs.beta(k_next)
+        cmd.beta[...] = self.beta_now
+        cmd.dbeta[...] = (beta_next - self.beta_now) / self.dt
+        self.beta_now = beta_next
+
     def _warn_saturation(self, step: int, v_des: float) -> None:
-        seg = (self.sc.demand.kind, round(v_des, 3)) if self.sc.demand.kind == "steps" else step
-        if self.warned_segment == seg or self.sc.demand.kind != "steps":
+        seg = (self.sc.demand.kind, round(v_des, 3)) if self.sc.demand.kind == "steps" else None
+        if seg is None:
+            seg = ("sine", v_des > self.reachable["speed_max"])
+            if self.warned_segment == seg:
+                return
+        if self.warned_segment == seg:
             return
         self.warned_segment = seg
         r = self.reachable
+        bound = "top" if v_des > r["speed_max"] else "bottom"
         self.say(
             f"\nstep {step}: demand {v_des:.3f} m/s is outside the valid region reachable "
-            f"with {'+'.join(self.sc.knobs)} (about {r['speed_min']:.3f}-"
-            f"{r['speed_max']:.3f} m/s): holding beta_c at the border, "
-            f"F = {self.hl.state.speed:.4f} m/s"
+            f"with {'+'.join(self.sc.knobs)} ({r['speed_min']:.3f}-{r['speed_max']:.3f} m/s): "
+            f"saturated at the {bound} border, F = {self.shaper.clamp(v_des):.4f} m/s"
         )
 
-    def _close_step(self, tick) -> None:
+    def _close_step(self, new_step: int) -> None:
         st = self.hl.state
+        phys = self.knobs.physical(st.beta_c)
         self.log.per_step.append(
             {
                 "v_desired": self.sc.demand.of_step(self.step),
                 "v_recommended": st.speed,
-                "torso": float(st.beta_c[0]),
-                "step_length_c": float(st.beta_c[1]),
+                "pace": phys.get("pace", math.nan),
+                "torso": phys["torso"],
+                "step_length_c": phys["step_length"],
                 "psi": self.critic.s.psi,
                 "alpha1": float(self.critic.alpha[0]),
                 "alpha2": float(self.critic.alpha[1]),
@@ -175,10 +257,10 @@ class _Controller:
                 "disturbed": int(self.step_disturbed),
             }
         )
-        self.step = tick.step
+        self.step = new_step
         self.step_saturated = st.saturated
         self.step_disturbed = False
-        self.t_pred = Gait(self.hl.beta, library=self.gait.library).hzd()["step_time"]
+        self.t_pred = Gait(self.beta_now, library=self.knobs.library).hzd()["step_time"]
 
 
 def _progress(i: int, n: int, v: float, v_des: float, tty: bool, width: int = 30) -> str | None:
@@ -206,7 +288,13 @@ def simulate(
     n_steps = steps if steps is not None else sc.steps
     if n_steps < 1:
         raise ScenarioError(f"--steps must be >= 1, got {n_steps}")
-    g = Gait.load(gait or sc.gait)
+    g = load_gait(gait or sc.gait)
+    knobs = knob_map(g, sc.high_level)
+    if "pace" in sc.knobs and not isinstance(g, GaitFamily):
+        raise ScenarioError(
+            f"scenario {sc.name}: the knob 'pace' needs a gait family, but '{g.name}' is a "
+            "single gait; use --gait family or knobs from ('torso', 'step_length')"
+        )
     say = (lambda m: print(m, file=sys.stderr, flush=True)) if progress else (lambda m: None)
     ll = sc.low_level
     options = HybridOptions(
@@ -215,18 +303,21 @@ def simulate(
         eps=ll.eps,
         reinit_u_at_impact=ll.reinit_u_at_impact,
         gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
-        torque_limit=sc.torque_limit,
+        torque_limit=sc.plant.saturation,
+        friction=sc.plant.friction,
+        contact=sc.plant.contact,
     )
     sim = HybridSimulator(g.M, options, library=g.library)
-    reachable = reachable_range(g, sc.knobs, sc.high_level)
+    reachable = reachable_range(knobs, sc.knobs, sc.high_level)
     say(
         f"rabbit: scenario {sc.name} on gait '{g.name}' (M = {g.M}), knobs "
         f"{'+'.join(sc.knobs)}, {n_steps} steps; reachable {reachable['speed_min']:.3f}-"
         f"{reachable['speed_max']:.3f} m/s"
     )
-    ctl = _Controller(sc, g, ll.dt, reachable, say)
-    q0, dq0 = post_impact_orbit_state(g.library, g.beta)
-    x0 = sim.initial_state(q0, dq0, g.beta)
+    ctl = _Controller(sc, knobs, ll.dt, reachable, say)
+    beta0 = ctl.beta_now
+    q0, dq0 = post_impact_orbit_state(g.library, beta0)
+    x0 = sim.initial_state(q0, dq0, beta0)
     start = time.perf_counter()
     done = {"n": 0}
 
@@ -245,12 +336,21 @@ def simulate(
                 print(line, end="", file=sys.stderr, flush=True)
         last["t"], last["x"], last["vx"] = tick.t, tick.foot_p[0], tick.foot_v[0]
 
-    result = sim.run(x0, g.beta, n_steps=n_steps, hook=hook)
+    result = sim.run(x0, beta0, n_steps=n_steps, hook=hook)
     wall = time.perf_counter() - start
     if progress and tty:
         print(file=sys.stderr)
-    ctl._close_step(type("T", (), {"step": len(result.steps)})())
+    ctl._close_step(len(result.steps))
     res = _collect(sc, g, ctl, result, reachable, wall)
+    for row, rec in zip(res.steps, result.steps):
+        row["slip_ticks"] = rec.slip_ticks
+        row["impact_slip"] = int(rec.impact_slip)
+    res.plant = {
+        "engine": sc.plant.engine,
+        "torque_limit": sc.plant.saturation,
+        "friction": sc.plant.friction,
+        "contact": sc.plant.contact,
+    }
     if result.fall is not None:
         f = result.fall
         print(
@@ -309,7 +409,7 @@ def _collect(
         "dq": tr.dq,
         "u": tr.u,
         "step": np.asarray(tr.step),
-        "beta_c": pad(lg.beta_c, 2),
+        **ctl.knobs.physical_arrays(pad(lg.beta_c, len(ctl.knobs.names))),
         "psi": pad(lg.psi),
         "alpha": pad(lg.alpha, 2),
         "v_desired": pad(lg.v_des),

@@ -55,7 +55,7 @@ BAD = {
     "negative steps": (BASE.replace("steps = 90", "steps = -4"), r"'steps'.*>= 1"),
     "speed nan": (BASE.replace("mean = 1.0", "mean = nan"), r"'demand\.mean'.*finite"),
     "speed string": (BASE.replace("mean = 1.0", 'mean = "fast"'), r"'demand\.mean'.*number"),
-    "bad knob": (BASE.replace('knobs = ["torso", "step_length"]', 'knobs = ["hip"]'), r"'knobs'"),
+    "bad knob": (BASE.replace('knobs = ["pace", "torso"]', 'knobs = ["hip"]'), r"'knobs'"),
     "share > 1": (BASE.replace("share = 0.2", "share = 1.5"), r"'disturbance\.share'"),
     "bad kind": (BASE.replace('kind = "sine"', 'kind = "square"'), r"'demand\.kind'"),
     "speed below zero": (

@@ -9,9 +9,14 @@ import json
 import numpy as np
 import pytest
 
-from rabbit.gait import Gait
-from rabbit.scenario import Demand, Scenario, load_scenario
+from rabbit.gait import Gait, load_gait
+from rabbit.gait.family import GaitFamily
+from rabbit.scenario import Demand, Plant, Scenario, load_scenario
 from rabbit.simulate import simulate
+
+PAPER_PLANT = Plant(torque_limit=0.0, contact="report")
+"""The paper's plant: no torque limit (the `paper` gait needs about 600 N m), friction only
+recorded."""
 
 
 def _run(sc: Scenario, tmp_path, **kw):
@@ -26,10 +31,14 @@ def _constant(name: str, v: float, steps: int, gait: str = "paper", **kw) -> Sce
     return Scenario(name=name, gait=gait, steps=steps, demand=Demand(kind="steps", initial=v), **kw)
 
 
-def test_constant_nominal_demand_tracks_the_speed_map(tmp_path):
-    gait = Gait.load("paper")
-    F = gait.speed()
-    summary, rows, _ = _run(_constant("hold", F, 20), tmp_path)
+@pytest.mark.parametrize("gait_name", ["paper", "family"])
+def test_constant_nominal_demand_tracks_the_speed_map(gait_name, tmp_path):
+    gait = load_gait(gait_name)
+    if isinstance(gait, GaitFamily):
+        F, kw = gait.point(gait.nominal_knobs()).speed, {"knobs": ("pace",)}
+    else:
+        F, kw = gait.speed(), {"plant": PAPER_PLANT}
+    summary, rows, _ = _run(_constant("hold", F, 20, gait=gait_name, **kw), tmp_path)
     assert not summary["fell"] and len(rows) == 20
     v = np.array([float(r["v_actual"]) for r in rows])
     assert np.max(np.abs(v - F)) < 1e-4, v - F
@@ -59,6 +68,14 @@ def _recomputed_speeds(traj, p) -> np.ndarray:
     return np.array(length) / (t_imp - starts)
 
 
+def _gait_at(gait, pace: float, beta_c) -> Gait:
+    """The gait at a logged (pace, torso angle, step length): offsets from the family chart."""
+    if not isinstance(gait, GaitFamily):
+        return gait.from_characterization(beta_c)
+    c, _ = gait.chart(pace)
+    return gait.gait([pace, beta_c[0] - c[3], beta_c[1] - c[0]])
+
+
 def _shortened(name: str, steps: int) -> Scenario:
     sc = load_scenario(name)
     if sc.disturbance is not None:
@@ -79,12 +96,12 @@ def test_paper_scenarios_walk_and_files_agree(name, tmp_path):
     v = np.array([float(r["v_actual"]) for r in rows])
     v_traj = _recomputed_speeds(traj, load_model("rabbit"))
     np.testing.assert_allclose(v_traj, v, rtol=1e-4)
-    gait = Gait.load(sc.gait)
+    gait = load_gait(sc.gait)
     for r in rows:
         bc = [float(r["torso"]), float(r["step_length_c"])]
-        assert gait.from_characterization(bc).margins().valid, bc
-    for bc in traj["beta_c"][::50]:
-        assert gait.from_characterization(bc).margins().valid, bc
+        assert _gait_at(gait, float(r["pace"]), bc).margins().valid, bc
+    for pace, bc in zip(traj["pace"][::50], traj["beta_c"][::50]):
+        assert _gait_at(gait, pace, bc).margins().valid, bc
     if sc.disturbance is not None:
         disturbed = [int(r["disturbed"]) for r in rows]
         assert disturbed[3:9] == [1] * 6 and sum(disturbed) == 6
@@ -114,6 +131,7 @@ def test_unreachable_demand_saturates_and_keeps_walking(tmp_path, capsys):
         gait="paper",
         steps=10,
         demand=Demand(kind="steps", initial=1.0, changes=((2, 5.0),)),
+        plant=PAPER_PLANT,
     )
     summary = simulate(sc, out=tmp_path, progress=True, figures=False)
     err = capsys.readouterr().err
@@ -206,3 +224,27 @@ def test_cli_bad_scenario_exits_2(tmp_path, capsys):
     assert "unknown scenario 'paper-walk'" in capsys.readouterr().err
     assert main(["--scenario", "paper-step", "--steps", "0", "--out", str(tmp_path)]) == 2
     assert main(["--scenario", "paper-step", "--gait", "nope", "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.parametrize("demand", [10.0, 100.0, 0.0, -1.0])
+def test_any_demand_saturates_at_the_border_and_keeps_walking(demand, tmp_path):
+    """A demand far outside the family's range (or not a speed at all) saturates."""
+    sc = Scenario(
+        name="any",
+        gait="family",
+        knobs=("pace",),
+        steps=8,
+        demand=Demand(kind="steps", initial=1.0, changes=((2, demand),)),
+    )
+    summary = simulate(sc, out=tmp_path, progress=False, figures=False)
+    assert not summary["fell"], summary["fall"]
+    assert summary["steps_completed"] == 8
+    seg = summary["segments"][1]
+    assert seg["reachable"] is False and seg["saturated_steps"] == 6
+    r = summary["reachable"]
+    border = r["speed_max"] if demand > 1.0 else r["speed_min"]
+    rows = list(csv.DictReader((tmp_path / "steps.csv").open()))
+    v_rec = [float(row["v_recommended"]) for row in rows]
+    # the recommended speed moves monotonically toward the border and never past it
+    moves = np.diff(v_rec[1:]) * np.sign(border - 1.0)
+    assert np.all(moves >= -1e-9) and np.all(np.abs(np.array(v_rec) - 1.0) <= abs(border - 1.0))

@@ -76,6 +76,28 @@ def decode(mask: float) -> tuple[list[str], list[str]]:
     return failures, warnings
 
 
+def gait_path(name: str | Path) -> Path:
+    """rabbit/gaits/NAME.json for a committed name, else the path itself (must exist)."""
+    path = Path(name)
+    if path.suffix != ".json":
+        path = GAITS_DIR / f"{name}.json"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in GAITS_DIR.glob("*.json")))
+        raise UnknownGaitError(f"unknown gait {str(name)!r}: committed gaits are {known or 'none'}")
+    return path
+
+
+def read_gait_file(path: Path) -> dict:
+    """The JSON of a gait or family file; a malformed file names itself in the error."""
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UnknownGaitError(f"{path}: not a valid gait file (JSON: {exc})") from None
+    if not isinstance(data, dict) or not ("beta" in data or "members" in data):
+        raise UnknownGaitError(f"{path}: not a gait file (needs 'beta' or 'members')")
+    return data
+
+
 class Gait:
     """A gait of degree M on a model; `Gait.load("paper")` loads a committed nominal gait."""
 
@@ -125,13 +147,12 @@ class Gait:
     @classmethod
     def load(cls, name: str = "paper", *, model: str | Path = "rabbit") -> Gait:
         """A committed nominal gait (rabbit/gaits/NAME.json) or a path to such a file."""
-        path = Path(name)
-        if path.suffix != ".json":
-            path = GAITS_DIR / f"{name}.json"
-        if not path.is_file():
-            known = ", ".join(sorted(p.stem for p in GAITS_DIR.glob("*.json")))
-            raise UnknownGaitError(f"unknown gait {name!r}: committed gaits are {known or 'none'}")
-        data = json.loads(path.read_text())
+        path = gait_path(name)
+        data = read_gait_file(path)
+        if data.get("kind") == "family":
+            raise UnknownGaitError(
+                f"{path} is a gait family: load it with rabbit.gait.load_gait() or GaitFamily"
+            )
         return cls(np.array(data["beta"]), model=model, name=data.get("name", path.stem), meta=data)
 
     @classmethod
@@ -241,3 +262,15 @@ class Gait:
             "warnings": m.warnings,
             "limits": limits.__dict__,
         }
+
+
+def load_gait(name: str | Path = "family", *, model: str | Path = "rabbit"):
+    """A committed gait or gait family by name (rabbit/gaits/NAME.json) or path: a `Gait`, or a
+    `GaitFamily` for a family file."""
+    from .family import GaitFamily
+
+    path = gait_path(name)
+    data = read_gait_file(path)
+    if data.get("kind") == "family":
+        return GaitFamily.from_file(path, model=model)
+    return Gait.load(str(path), model=model)

@@ -48,7 +48,13 @@ def _export(args) -> int:
     if not path.is_file():
         known = ", ".join(sorted(p.stem for p in GAITS_DIR.glob("*.json")))
         raise UnknownGaitError(f"unknown gait {args.gait!r}: committed gaits are {known}")
-    text = gait_to_text(json.loads(path.read_text())["beta"])
+    data = json.loads(path.read_text())
+    if data.get("kind") == "family":
+        from .family import GaitFamily
+
+        text = GaitFamily.from_file(path).table_text()
+    else:
+        text = gait_to_text(data["beta"])
     if args.out is None:
         sys.stdout.write(text)
     else:
@@ -57,18 +63,23 @@ def _export(args) -> int:
 
 
 def _optimize(args) -> int:
+    from .family_optimize import FAMILIES
     from .optimize import TARGETS, GaitOptimizationError, optimize
 
-    names = list(TARGETS) if args.gait == "all" else [args.gait]
-    unknown = [n for n in names if n not in TARGETS]
+    known = [*TARGETS, *FAMILIES]
+    names = known if args.gait == "all" else [args.gait]
+    unknown = [n for n in names if n not in known]
     if unknown:
         print(
-            f"error: unknown gait target(s) {unknown}; known: {', '.join(TARGETS)}", file=sys.stderr
+            f"error: unknown gait target(s) {unknown}; known: {', '.join(known)}", file=sys.stderr
         )
         return 2
     status = 0
     args.out.mkdir(parents=True, exist_ok=True)
     for name in names:
+        if name in FAMILIES:
+            status = max(status, _optimize_family(FAMILIES[name], args.out))
+            continue
         try:
             result = optimize(TARGETS[name], verbose=args.verbose)
         except GaitOptimizationError as exc:
@@ -79,6 +90,23 @@ def _optimize(args) -> int:
         result.write(path)
         print(f"wrote {path}")
     return status
+
+
+def _optimize_family(target, out: Path) -> int:
+    from .family_optimize import build_family, write_members
+    from .optimize import GaitOptimizationError
+
+    try:
+        members = build_family(target)
+    except GaitOptimizationError as exc:
+        print(f"error: {exc}\n  nothing written for '{target.name}'", file=sys.stderr)
+        return 1
+    path = out / f"{target.name}.json"
+    write_members(members, target, path)
+    print(
+        f"wrote {path} ({len(members)} members, {members[0].speed:.3f}-{members[-1].speed:.3f} m/s)"
+    )
+    return 0
 
 
 def _atlas(args) -> int:

@@ -34,6 +34,8 @@ GROUP_SCALES = {
     "clearance_mid": 0.01,
     "normal_force": 50.0,
     "friction": 50.0,
+    "robust_normal_force": 50.0,
+    "robust_friction": 50.0,
     "impulse": 1.0,
     "impulse_friction": 1.0,
     "liftoff": 0.05,
@@ -55,6 +57,7 @@ class GaitTarget:
     M: int = 3
     speed: float = 1.0  # [m/s]
     torso: float | None = 1.65  # torso angle at impact [rad]
+    torso_range: tuple[float, float] | None = None  # bounds when torso is None [rad]
     step_length: float | None = 0.7  # [m]
     torque_limit: float = 150.0  # peak |u| [N m]
     mu: float = 0.7
@@ -74,6 +77,8 @@ class GaitTarget:
     continuation_step: float = 0.1  # [m/s]
     start_from: str | None = None  # a committed gait to degree-elevate as the start
     speed_path: tuple[float, ...] = ()  # intermediate speeds of a continuation [m/s]
+    proximity: float = 0.0  # weight of |z - z_ref|^2 in the cost (gait families)
+    robust_speed: float = 0.0  # contact limits also at (1 +- robust_speed) x the orbit speed
     model: str = "rabbit"
 
 
@@ -164,6 +169,8 @@ class GaitProblem:
         self._speed_index = len(lbg) - 1
         if target.torso is not None:
             add(q_minus[2], target.torso, target.torso, "torso")
+        elif target.torso_range is not None:
+            add(q_minus[2], *target.torso_range, "torso_range")
         if target.step_length is not None:
             add(foot[0], target.step_length, target.step_length, "step")
         else:
@@ -192,6 +199,18 @@ class GaitProblem:
         mu_stance = min(mu, target.stance_friction_max or mu)
         add(mu_stance * fy - fx, 0, math.inf, "friction")
         add(mu_stance * fy + fx, 0, math.inf, "friction")
+        if target.robust_speed > 0:
+            # Off the orbit, on the manifold: a speed (1 + e) times the orbit's is zeta times
+            # (1 + e)^2. The reaction is affine in zeta (q'' is), and the cone is linear in
+            # the reaction, so holding it at both ends holds it over the whole interval.
+            sig_row = ca.DM(sig).T
+            for factor in ((1 + target.robust_speed) ** 2, (1 - target.robust_speed) ** 2):
+                _, _, rfx, rfy, _ = self.nodes.orbit.map(N + 1)(
+                    sig_row, beta, factor * ph["zeta"].T
+                )
+                add(rfy, target.min_normal_force, math.inf, "robust_normal_force")
+                add(mu * rfy - rfx, 0, math.inf, "robust_friction")
+                add(mu * rfy + rfx, 0, math.inf, "robust_friction")
         imp = ph["impulse"]
         add(imp[1], 0.0, math.inf, "impulse")
         add(mu * imp[1] - imp[0], 0, math.inf, "impulse_friction")
@@ -219,7 +238,9 @@ class GaitProblem:
             add(width - deviation, 0, math.inf, "shape")
         w = integration_matrix(N)[N, :]
         effort = ca.sum2(ca.DM(w).T * ca.sum1(prof["torque"] ** 2))
-        self.nlp = {"x": z, "f": effort / 100.0, "g": ca.vertcat(*g)}
+        z_ref = ca.MX.sym("z_ref", z.shape[0])
+        cost = effort / 100.0 + target.proximity * ca.sumsqr(z - z_ref)
+        self.nlp = {"x": z, "p": z_ref, "f": cost, "g": ca.vertcat(*g)}
         self.lbg, self.ubg = lbg, ubg
         self.groups = groups
         self.g_fn = ca.Function("g", [z], [ca.vertcat(*g)])
@@ -234,8 +255,8 @@ class GaitProblem:
         relaxed = ca.vertcat(*g) + ca.DM(spread) @ (slack[:n_soft] - slack[n_soft:])
         self.elastic = {
             "x": ca.vertcat(z, slack),
-            "p": rho,
-            "f": effort / 100.0 + rho * ca.sum1(slack),
+            "p": ca.vertcat(rho, z_ref),
+            "f": cost + rho * ca.sum1(slack),
             "g": relaxed,
         }
         self.n_slack = 2 * n_soft
@@ -307,15 +328,18 @@ class GaitProblem:
         *,
         max_iter: int = 400,
         verbose: bool = False,
+        z_ref: np.ndarray | None = None,
     ):
-        """Minimize effort + rho * (scaled constraint violation); feasible from any start."""
+        """Minimize effort + rho * (scaled constraint violation); feasible from any start.
+        z_ref: the reference of the proximity term (default z0)."""
         lbg, ubg = self._bounds(speed)
         solver = ca.nlpsol(
             "gait_elastic", "ipopt", self.elastic, _ipopt(verbose, max_iter, tol=1e-8)
         )
         x0 = np.concatenate([z0, np.zeros(self.n_slack)])
         lbx = np.concatenate([-np.inf * np.ones(len(z0)), np.zeros(self.n_slack)])
-        sol = solver(x0=x0, p=rho, lbg=lbg, ubg=ubg, lbx=lbx)
+        ref = z0 if z_ref is None else z_ref
+        sol = solver(x0=x0, p=np.concatenate([[rho], ref]), lbg=lbg, ubg=ubg, lbx=lbx)
         x = np.array(sol["x"]).ravel()
         return x[: len(z0)], float(np.sum(x[len(z0) :])), solver.stats()
 
@@ -325,8 +349,17 @@ class GaitProblem:
         lbg[self._speed_index] = ubg[self._speed_index] = speed
         return lbg, ubg
 
-    def solve(self, z0: np.ndarray, speed: float, *, max_iter: int = 600, verbose: bool = False):
-        """The hard NLP from z0 (a feasible start, e.g. from solve_elastic)."""
+    def solve(
+        self,
+        z0: np.ndarray,
+        speed: float,
+        *,
+        max_iter: int = 600,
+        verbose: bool = False,
+        z_ref: np.ndarray | None = None,
+    ):
+        """The hard NLP from z0 (a feasible start, e.g. from solve_elastic); z_ref: the
+        reference of the proximity term (default z0)."""
         lbg, ubg = self._bounds(speed)
         solver = ca.nlpsol(
             "gait",
@@ -334,7 +367,7 @@ class GaitProblem:
             self.nlp,
             {**_ipopt(verbose, max_iter, tol=1e-9), "ipopt.acceptable_tol": 1e-6},
         )
-        sol = solver(x0=z0, lbg=lbg, ubg=ubg)
+        sol = solver(x0=z0, p=z0 if z_ref is None else z_ref, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         return np.array(sol["x"]).ravel(), stats
 
