@@ -34,10 +34,9 @@ gaits: setup
 
 demo: setup
 	$(BIN)/python -m rabbit.simulate --scenario paper-step --out $(OUT)/paper-step
-	$(BIN)/python -m rabbit.simulate --scenario paper-step --gait low-torque \
-		--out $(OUT)/paper-step-low-torque
-	@echo "figures, animation and results: $(OUT)/paper-step/ (paper gait, M = 3) and"
-	@echo "  $(OUT)/paper-step-low-torque/ (low-torque gait, M = 5)"
+	$(BIN)/python -m rabbit.simulate --scenario paper-sine --out $(OUT)/paper-sine
+	@echo "figures, animation and results: $(OUT)/paper-step/ and $(OUT)/paper-sine/"
+	@echo "  (gait family, M = 5, 150 N m limit, strict friction cone mu = 0.7)"
 
 bench: setup
 	$(BIN)/python -m bench

@@ -76,39 +76,92 @@ class CriticAgent:
             self.alpha = np.minimum(self.alpha + p.increase * dt, self.alpha_nominal)
 
 
+SATURATION_TOL = 1e-4
+"""The border stops a step only when F is further than this (relative) from the reference:
+closer, the border and the reference coincide to the bisection's resolution."""
+
+
+def _critically_damped(v: float, dv: float, target: float, w: float, dt: float):
+    """Exact step of v'' = w^2 (target - v) - 2 w v' for a constant target."""
+    e0 = v - target
+    c2 = dv + w * e0
+    decay = math.exp(-w * dt)
+    return target + (e0 + c2 * dt) * decay, (c2 - w * (e0 + c2 * dt)) * decay
+
+
 class ShapedDemand:
-    """The demand the law sees: clamped to the reachable range, then shaped by a critically
-    damped second-order filter (time constant `tau` [s]; tau = 0: only clamped).
+    """The demand the law sees: clamped to the reachable range, then shaped by two cascaded
+    critically damped second-order filters (time constant `tau` [s] each; tau = 0: only
+    clamped), so the reference and its first two derivatives are continuous:
 
-        v_r'' = (v_c - v_r) / tau^2 - 2 v_r' / tau,   v_c = clip(v_des, speed_min, speed_max)
+        v_1'' = (v_c - v_1) / tau^2 - 2 v_1' / tau,   v_c = clip(v_des, speed_min, speed_max)
+        v_r'' = (v_1 - v_r) / tau^2 - 2 v_r' / tau
 
-    eq. 30 gets (v_r, v_r'): with the feedforward term the model speed follows v_r with a
-    small error, so a step demand settles without the 13.5 % overshoot of the double pole of
-    eq. 30 with alpha1 = alpha2 (SPEC section 9), and beta_c(t) stays C^1.
+    eq. 30 gets (v_r, v_r') (or its lead, `led`): with the feedforward term the model speed
+    follows v_r with a small error, so a step demand settles without the 13.5 % overshoot of
+    the double pole of eq. 30 with alpha1 = alpha2 (SPEC section 9), and beta_c(t) stays C^1.
     """
 
     def __init__(self, tau: float, v0: float, bounds: tuple[float, float]):
         self.tau = tau
         self.lo, self.hi = bounds
-        self.v = float(v0)
-        self.dv = 0.0
+        self.v1 = self.v = float(v0)
+        self.dv1 = self.dv = 0.0
 
     def clamp(self, v_des: float) -> float:
         return min(max(v_des, self.lo), self.hi)
 
     def update(self, v_des: float, dv_des: float, dt: float) -> tuple[float, float]:
-        """Advance by dt toward v_des (exact for a constant target); returns (v_r, v_r')."""
+        """Advance by dt toward v_des; returns (v_r, v_r')."""
         v_c = self.clamp(v_des)
         if self.tau <= 0.0:
             inside = self.lo < v_des < self.hi
             self.v, self.dv = v_c, dv_des if inside else 0.0
             return self.v, self.dv
         w = 1.0 / self.tau
-        e0, de0 = self.v - v_c, self.dv
-        decay = math.exp(-w * dt)
-        c2 = de0 + w * e0
-        self.v = v_c + (e0 + c2 * dt) * decay
-        self.dv = (c2 - w * (e0 + c2 * dt)) * decay
+        v1_old = self.v1
+        self.v1, self.dv1 = _critically_damped(self.v1, self.dv1, v_c, w, dt)
+        self.v, self.dv = _critically_damped(self.v, self.dv, 0.5 * (v1_old + self.v1), w, dt)
+        return self.v, self.dv
+
+    def led(self, lead: float) -> tuple[float, float]:
+        """(v_r + lead v_r', v_r' + lead v_r''), clamped to the range: the reference the model
+        speed should follow so that the walked speed, which lags F by the step-to-step
+        contraction of the zero dynamics, follows v_r (see HighLevel.lead)."""
+        if lead <= 0.0 or self.tau <= 0.0:
+            return self.v, self.dv
+        ddv = (self.v1 - self.v) / self.tau**2 - 2 * self.dv / self.tau
+        v = self.v + lead * self.dv
+        if not self.lo <= v <= self.hi:
+            return self.clamp(v), 0.0
+        return v, self.dv + lead * ddv
+
+
+class ReferenceLimiter:
+    """The reference eq. 30 tracks, held inside the limits the robot can follow:
+
+        v' = clip(v_t' + (v_t - v) / tau, -max_rate, max_rate),   v_t = clip(target, lo, hi)
+
+    with (target, target') the shaped (and led) demand and [lo, hi] the contact tube around
+    the walked speed intersected with the reachable range. Limits act on the reference, not
+    inside the law: the law's feed-forward and feedback stay consistent and nothing winds up.
+    """
+
+    def __init__(self, v0: float, tau: float, max_rate: float):
+        self.v = float(v0)
+        self.dv = 0.0
+        self.tau, self.max_rate = tau, max_rate
+        self.limited = False
+
+    def update(self, target: float, dtarget: float, lo: float, hi: float, dt: float):
+        v_t = min(max(target, lo), hi)
+        dv_t = dtarget if lo < target < hi else 0.0
+        dv = dv_t + (v_t - self.v) / max(self.tau, dt)
+        self.limited = v_t != target
+        if self.max_rate > 0.0 and abs(dv) > self.max_rate:
+            dv, self.limited = math.copysign(self.max_rate, dv), True
+        self.v += dv * dt
+        self.dv = dv
         return self.v, self.dv
 
 
@@ -128,12 +181,7 @@ class KnobFilter:
             self.dk = (target - self.k) / dt
             self.k = target.copy()
             return self.k
-        w = 1.0 / self.tau
-        e0 = self.k - target
-        c2 = self.dk + w * e0
-        decay = math.exp(-w * dt)
-        self.k = target + (e0 + c2 * dt) * decay
-        self.dk = (c2 - w * (e0 + c2 * dt)) * decay
+        self.k, self.dk = _critically_damped(self.k, self.dk, target, 1.0 / self.tau, dt)
         return self.k
 
 
@@ -144,7 +192,6 @@ class HighLevelState:
     speed: float = math.nan  # F(beta(k)) [m/s]
     saturated: bool = False
     saturation_events: int = 0
-    tube_limited: bool = False  # dF/dt was limited by the contact tube at the last update
 
 
 class AdaptiveDeforming:
@@ -198,33 +245,18 @@ class AdaptiveDeforming:
                 hi = mid
         return lo
 
-    def update(
-        self,
-        v_des: float,
-        dv_des: float,
-        alpha: np.ndarray,
-        dt: float,
-        speed_bounds: tuple[float, float] | None = None,
-    ) -> np.ndarray:
+    def update(self, v_des: float, dv_des: float, alpha: np.ndarray, dt: float) -> np.ndarray:
         """Advance k over the next dt (eq. 30, explicit Euler); returns the new k.
 
         A step that would leave the valid region is shortened to the border (saturation,
-        anti-windup: the integral is frozen). speed_bounds (F_lo, F_hi): the contact tube,
-        dF/dt is limited so that F(k) + dF stays inside it (or moves toward it); a limited
-        step also freezes the integral (`tube_limited`).
+        anti-windup: the integral is frozen). The integral also integrates only while |e| is
+        below high_level.integral_band: in a transient the error is the reference's, not a
+        bias, and integrating it would wind the law up.
         """
         st = self.state
         e = st.speed - v_des
         s_h = e + alpha[0] * st.integral
         demand = dv_des - alpha[0] * e - alpha[1] * s_h
-        st.tube_limited = False
-        if speed_bounds is not None:
-            lo, hi = speed_bounds
-            F_next = st.speed + demand * dt
-            if F_next > hi and demand > 0:
-                demand, st.tube_limited = max(hi - st.speed, 0.0) / dt, True
-            elif F_next < lo and demand < 0:
-                demand, st.tube_limited = min(lo - st.speed, 0.0) / dt, True
         fraction, step = 0.0, np.zeros_like(st.beta_c)
         pinned = self._pinned == np.sign(demand) != 0
         for direction in self._directions(demand):
@@ -236,10 +268,10 @@ class AdaptiveDeforming:
         target = st.beta_c + fraction * step
         self._pinned = np.sign(demand) if fraction == 0.0 else 0.0
         was = st.saturated
-        st.saturated = fraction < 1.0 and abs(demand) * dt > 1e-12
+        st.saturated = fraction < 1.0 and abs(e) > SATURATION_TOL * abs(v_des)
         if st.saturated and not was:
             st.saturation_events += 1
-        if not (st.saturated or st.tube_limited):
+        if not st.saturated and abs(e) < self.p.integral_band:
             st.integral += e * dt
         pt = self.knobs.evaluate(target)
         st.beta_c = target

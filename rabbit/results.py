@@ -33,6 +33,10 @@ STEP_COLUMNS = (
     "impact_slip",
 )
 SETTLE_TOL = 0.02
+REACH_TOL = 1e-4
+"""A demand within this (relative) of the border of the reachable range counts as reachable:
+the border is located by bisection, and a demand equal to the top member's speed (1.8 m/s)
+would otherwise be 'unreachable' by 1e-8 m/s."""
 
 
 @dataclass
@@ -118,7 +122,7 @@ def summarize(res: RunResults) -> dict:
             tail = va[max(a, b - 5) : b]
             seg.update(
                 demand=demand,
-                reachable=bool(lo <= demand <= hi),
+                reachable=bool(lo * (1 - REACH_TOL) <= demand <= hi * (1 + REACH_TOL)),
                 settled_speed=float(tail.mean()),
                 settled_recommended=float(vr[b - 1]),
                 steps_to_settle=settle_steps(va[a:b], demand),

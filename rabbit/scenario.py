@@ -79,13 +79,20 @@ class HighLevel:
     pseudo-inverse over several knobs; torso_bounds [rad], step_bounds [m]: the knob domain
     in absolute torso angle at impact and step length (a torso lean beyond about 0.6 rad or
     step lengths outside it are not sensible even where the margins allow them).
-    demand_filter [s]: time constant of the critically damped shaping of the demand (0:
-    off; rabbit.high_level.ShapedDemand); knob_filter [s]: time constant of the C^1 knob
-    follower between updates (0: off, beta moves linearly; rabbit.high_level.KnobFilter).
-    speed_tube [-]: F(k) is kept within (1 +- speed_tube) of the robot's speed relative to
-    its orbit (measured every update as dtheta/dt over the orbit's at the same theta), so
-    the robot never runs more than that off the orbit of the gait it is on; the family's
-    members hold the contact limits over +-10 % (0: off, the paper's law)."""
+    The reference of the law (docs/control.md, "High level"): the demand is clamped to the
+    reachable range and shaped by two cascaded critically damped filters of time constant
+    demand_filter [s] (0: off; rabbit.high_level.ShapedDemand); led by lead x T_h, with
+    T_h = T / (-ln delta^2) the lag of the walked speed behind F on the gait the robot is
+    on (step time T, contraction delta^2 per step; lead 0: off), scaled by the critic's
+    alpha1 / alpha1_nominal so that a disturbed low level gets a slower reference; then
+    held inside the contact tube [v / (1 + speed_tube), v / (1 - speed_tube)] around the
+    last step's walked speed v (0: off), with |dv_r/dt| <= max_rate [m/s^2] (0: no bound;
+    rabbit.high_level.ReferenceLimiter). The law advances its knobs in time scaled by
+    (2 / e) sin^2(pi sigma / e) on sigma < e = impact_window and holds them after, so beta
+    is at rest through every impact (1: no window); the low level follows the knobs through
+    a critically damped filter of time constant knob_filter [s] (0: a linear ramp over each
+    update; rabbit.high_level.KnobFilter). integral_band [m/s]: int e dt of eq. 28
+    integrates only while |e| is below it and the border is not reached."""
 
     alpha1: float = 0.3
     alpha2: float = 0.3
@@ -95,9 +102,13 @@ class HighLevel:
     pace_scale: float = 0.3
     torso_bounds: tuple[float, ...] = (1.1, 2.2)
     step_bounds: tuple[float, ...] = (0.3, 0.9)
-    demand_filter: float = 0.4
+    demand_filter: float = 0.2
     knob_filter: float = 0.02
-    speed_tube: float = 0.08
+    speed_tube: float = 0.3
+    impact_window: float = 0.75
+    max_rate: float = 0.5
+    lead: float = 2.0
+    integral_band: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -241,7 +252,15 @@ _TABLES = {
 _TOP = ("name", "description", "gait", "steps", "knobs", "torque_limit", *_TABLES)
 
 
-_NONNEGATIVE = ("error_floor", "rate_band", "demand_filter", "knob_filter", "speed_tube")
+_NONNEGATIVE = (
+    "error_floor",
+    "rate_band",
+    "demand_filter",
+    "knob_filter",
+    "speed_tube",
+    "max_rate",
+    "lead",
+)
 
 
 def _err(path, key, problem) -> ScenarioError:
@@ -332,6 +351,13 @@ def _check_table(path, name, obj) -> None:
         raise _err(path, "disturbance.share", f"must be in (0, 1], got {obj.share}")
     if isinstance(obj, Critic) and not obj.alpha_min > 0:
         raise _err(path, "critic.alpha_min", "must be > 0")
+    if isinstance(obj, HighLevel):
+        if not 0 < obj.impact_window <= 1:
+            raise _err(
+                path, "high_level.impact_window", f"must be in (0, 1], got {obj.impact_window}"
+            )
+        if not obj.speed_tube < 1:
+            raise _err(path, "high_level.speed_tube", f"must be < 1, got {obj.speed_tube}")
     if isinstance(obj, LowLevel) and obj.substeps > 16:
         raise _err(path, "low_level.substeps", f"must be <= 16, got {obj.substeps}")
     if isinstance(obj, Plant):

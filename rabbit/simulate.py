@@ -22,10 +22,16 @@ import numpy as np
 from .gait import Gait, UnknownGaitError, load_gait
 from .gait.atlas import sweep
 from .gait.family import GaitFamily
-from .high_level import AdaptiveDeforming, CriticAgent, KnobFilter, ShapedDemand
+from .high_level import (
+    AdaptiveDeforming,
+    CriticAgent,
+    KnobFilter,
+    ReferenceLimiter,
+    ShapedDemand,
+)
 from .hybrid import FLBSGains, HybridOptions, HybridSimulator, post_impact_orbit_state
 from .knobs import KnobMap, knob_map
-from .results import RunResults, format_summary, summarize, write_all
+from .results import REACH_TOL, RunResults, format_summary, summarize, write_all
 from .scenario import HighLevel, Scenario, ScenarioError, load_scenario
 
 
@@ -110,6 +116,10 @@ def reachable_range(knobs: KnobMap, active: tuple[str, ...], params: HighLevel, 
     }
 
 
+REFERENCE_TAU = 0.1
+"""Time constant [s] with which the limited reference returns to the shaped demand."""
+
+
 class _Controller:
     """The hook: critic every tick, high level every update period, disturbance pulses.
 
@@ -128,11 +138,12 @@ class _Controller:
         bounds = (reachable["speed_min"], reachable["speed_max"])
         self.shaper = ShapedDemand(hp.demand_filter, self.hl.state.speed, bounds)
         self.follower = KnobFilter(hp.knob_filter, self.hl.state.beta_c)
+        self.reference = ReferenceLimiter(self.hl.state.speed, REFERENCE_TAU, hp.max_rate)
         self.k_cmd = self.hl.state.beta_c.copy()
         self.k_from = self.k_cmd.copy()
         self.beta_now = knobs.beta(self.k_cmd)
-        self._orbit = knobs.library[f"rabbit_gait_m{knobs.M}_orbit"]
-        self.excess = 1.0
+        self.v_walked: float | None = None
+        self._last: tuple | None = None
         self.k = 0
         self.step = 0
         self.log = _Log()
@@ -140,7 +151,7 @@ class _Controller:
         self.say = log_fn
         self.step_saturated = False
         self.step_disturbed = False
-        self.t_pred = Gait(self.beta_now, library=knobs.library).hzd()["step_time"]
+        self._set_prediction()
         self.warned_segment = None
 
     @staticmethod
@@ -152,7 +163,9 @@ class _Controller:
 
     def __call__(self, tick, cmd) -> None:
         if tick.step != self.step:
+            self._measure_step(tick)
             self._close_step(tick.step)
+        self._last = (tick.t, float(tick.foot_p[0]), float(tick.foot_v[0]), tick.t_step_start)
         e_psi = math.sqrt(float(tick.y @ tick.y + tick.dy @ tick.dy))
         self.critic.update(e_psi, self.dt)
         sigma, dsigma = self._phase(tick, cmd.beta)
@@ -160,12 +173,18 @@ class _Controller:
         demand = self.sc.demand
         v_des = demand.value(s)
         if self.k % self.every == 0:
-            v_r, dv_r = self.shaper.update(v_des, demand.derivative(s) * dsigma, self.period)
+            self.shaper.update(v_des, demand.derivative(s) * dsigma, self.period)
+            trust = float(self.critic.alpha[0] / self.critic.alpha_nominal[0])
+            target, dtarget = self.shaper.led(self.sc.high_level.lead * self.lag * trust)
+            lo, hi = self._tube()
+            v_r, dv_r = self.reference.update(target, dtarget, lo, hi, self.period)
             self.k_from = self.k_cmd
-            self.k_cmd = self.hl.update(
-                v_r, dv_r, self.critic.alpha, self.period, self._tube(tick, cmd.beta)
+            window = self._window(sigma)
+            if window > 0.0:
+                self.k_cmd = self.hl.update(v_r, dv_r, self.critic.alpha, window * self.period)
+            out_of_range = not (
+                self.shaper.lo * (1 - REACH_TOL) <= v_des <= self.shaper.hi * (1 + REACH_TOL)
             )
-            out_of_range = self.shaper.clamp(v_des) != v_des
             saturated = self.hl.state.saturated or out_of_range
             self.step_saturated |= saturated
             if out_of_range:
@@ -189,26 +208,47 @@ class _Controller:
         lg.tau.append(cmd.tau_dist.copy())
         lg.y_norm.append(e_psi)
 
-    def _tube(self, tick, beta) -> tuple[float, float] | None:
-        """(F_lo, F_hi): the orbit speeds that keep the robot within speed_tube of its orbit.
+    def _measure_step(self, tick) -> None:
+        """The walked speed of the step that just ended: the swing foot's x extrapolated from
+        the last tick to the impact, over the step's duration (as the progress line)."""
+        if self._last is None:
+            return
+        t, x, vx, t_start = self._last
+        duration = tick.t_step_start - t_start
+        if duration > 0:
+            self.v_walked = (x + vx * (tick.t_step_start - t)) / duration
 
-        r = dtheta/dt over the orbit's dtheta/dt at the same theta (rabbit_gait_m<M>_orbit);
-        a gait with speed F' puts the robot at about r F / F' of its orbit (F the current
-        speed map), so F' in [r F / (1 + tube), r F / (1 - tube)].
+    def _window(self, sigma: float) -> float:
+        """Phase window of the knob rate: (2 / e) sin^2(pi sigma / e) on [0, e], 0 after
+        (e = high_level.impact_window; 1: no window); its mean over a step is 1, so the law
+        keeps its pace per step.
+
+        The impact map keeps the post-impact state on the constraint manifold of a fixed
+        beta only; while beta moves, the post-impact dy carries the dh_d/dbeta dbeta/dt term,
+        the re-initialized u corrects it with a torque jump, and at the top of the range
+        that jump alone left the stance friction cone (|F_x|/F_y = 0.81 right after the
+        impact). So the law advances its knobs in scaled time: the knobs (and, through the
+        C^1 follower, beta) come to rest before each impact and start again after it."""
+        end = self.sc.high_level.impact_window
+        if end >= 1.0:
+            return 1.0
+        return 2.0 / end * math.sin(math.pi * sigma / end) ** 2 if sigma < end else 0.0
+
+    def _tube(self) -> tuple[float, float]:
+        """(F_lo, F_hi): the orbit speeds within speed_tube of the last step's walked speed,
+        inside the reachable range.
+
+        The members hold the contact limits for a robot up to 20 % faster or slower than
+        their orbit; a gait whose orbit speed F' is far below (above) the walked speed v
+        leaves the robot v / F' - 1 off it, so F' is kept in [v / (1 + tube), v / (1 - tube)].
+        The bound moves once per step (at each impact), so it does not chatter.
         """
         tube = self.sc.high_level.speed_tube
-        if tube <= 0.0:
-            return None
-        orbit = self._orbit(beta)
-        order = np.argsort(np.ravel(orbit[1]))
-        theta, theta_dot = np.ravel(orbit[1])[order], np.ravel(orbit[2])[order]
-        th = float(tick.x[0])
-        if not (theta[0] <= th <= theta[-1]) or tick.impact:
-            return None
-        r = float(tick.x[5]) / float(np.interp(th, theta, theta_dot))
-        F = self.hl.state.speed
-        self.excess = r
-        return r * F / (1.0 + tube), r * F / max(1.0 - tube, 1e-6)
+        lo, hi = self.shaper.lo, self.shaper.hi
+        if tube <= 0.0 or self.v_walked is None:
+            return lo, hi
+        v = self.v_walked
+        return min(max(v / (1.0 + tube), lo), hi), max(min(v / max(1.0 - tube, 1e-6), hi), lo)
 
     def _command(self, cmd) -> None:
         """beta over the next tick: from beta(k_f(t)) to beta(k_f(t + dt))."""
@@ -260,7 +300,16 @@ class _Controller:
         self.step = new_step
         self.step_saturated = st.saturated
         self.step_disturbed = False
-        self.t_pred = Gait(self.beta_now, library=self.knobs.library).hzd()["step_time"]
+        self._set_prediction()
+
+    def _set_prediction(self) -> None:
+        """Step time and lag of the gait the robot is on (its HZD fixed point): the walked
+        speed follows F with the contraction delta^2 per step, i.e. a lag of about
+        T / (-ln delta^2) seconds."""
+        hzd = Gait(self.beta_now, library=self.knobs.library).hzd()
+        self.t_pred = hzd["step_time"]
+        d2 = min(max(hzd["delta2"], 1e-6), 1.0 - 1e-6)
+        self.lag = hzd["step_time"] / -math.log(d2)
 
 
 def _progress(i: int, n: int, v: float, v_des: float, tty: bool, width: int = 30) -> str | None:
@@ -322,19 +371,15 @@ def simulate(
     done = {"n": 0}
 
     tty = sys.stderr.isatty()
-    last = {"t": 0.0, "x": 0.0, "vx": 0.0, "start": 0.0}
 
     def hook(tick, cmd):
         ctl(tick, cmd)
         if progress and tick.step != done["n"]:
             done["n"] = tick.step
-            length = last["x"] + last["vx"] * (tick.t_step_start - last["t"])
-            v = length / max(tick.t_step_start - last["start"], 1e-9)
-            last["start"] = tick.t_step_start
+            v = ctl.v_walked if ctl.v_walked is not None else math.nan
             line = _progress(tick.step, n_steps, v, ctl.sc.demand.of_step(tick.step), tty)
             if line:
                 print(line, end="", file=sys.stderr, flush=True)
-        last["t"], last["x"], last["vx"] = tick.t, tick.foot_p[0], tick.foot_v[0]
 
     result = sim.run(x0, beta0, n_steps=n_steps, hook=hook)
     wall = time.perf_counter() - start

@@ -8,9 +8,13 @@ A family is a list of members, impact-invariant gaits optimized at a ladder of s
          interior columns beta_2..beta_{M-1})
 
 which keeps the pre-impact pose on the guard for any value. The chart is interpolated
-through the members by a piecewise-cubic Hermite interpolant (PCHIP, C^1, no overshoot
-between members) with the member speeds as knots, so the knob `pace` is in m/s and
-F(pace) = pace at every member. The generated `rabbit_gait_m<M>_family` rebuilds beta from
+through the members by a natural cubic spline (C^2) with the member speeds as knots, so the
+knob `pace` is in m/s and F(pace) = pace at every member. (A shape-preserving PCHIP was
+tried first: it flattens the chart at every local extremum of a component, which put a dip
+dF/dpace = 0.11 at the 1.75 m/s member; the pseudo-inverse of eq. 30 then moved the pace ten
+times faster there. The natural spline keeps dF/dpace in 0.86-1.08 over the whole range.)
+
+The generated `rabbit_gait_m<M>_family` rebuilds beta from
 c(pace), deformed by (torso, step length) offsets as the characterization map deforms a
 single gait, with beta_0 and beta_1 from the invariance map: every knob value is exactly
 impact invariant. The knob vector is k = (pace [m/s], torso offset [rad], step offset [m]);
@@ -24,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
+from scipy.interpolate import CubicSpline
 
 from .._library import Library, load_library
 from . import Gait, Limits
@@ -90,7 +94,7 @@ class GaitFamily:
             raise ValueError("family members bend their knees in different directions")
         self.knees = knees[0]
         self.charts = np.array(charts)
-        self._interp = PchipInterpolator(self.speeds, self.charts, axis=0, extrapolate=False)
+        self._interp = CubicSpline(self.speeds, self.charts, axis=0, bc_type="natural")
         self._slope = self._interp.derivative()
         self.nominal_speed = float(np.clip(nominal_speed, self.speeds[0], self.speeds[-1]))
 

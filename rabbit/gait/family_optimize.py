@@ -48,9 +48,21 @@ class FamilyTarget:
     stance_friction_max: float = 0.6
     top_friction_max: float = 0.6  # stance friction bound of members above fine_above
     robust_speed: float = 0.2  # contact limits hold from 0.8 to 1.2 x the orbit speed
+    delta2_max: float = 0.6  # impact contraction per step up to fine_above ...
+    top_delta2_max: float = 0.85  # ... rising linearly to this at `top`
     proximity: float = 5.0
     samples_per_segment: int = 12
     smoothing_sweeps: int = 2
+
+
+def delta2_bound(family: FamilyTarget, speed: float) -> float:
+    """delta^2 <= this at `speed`: the walked speed follows F with delta^2 per step, so a
+    small delta^2 is a fast gait change (a lag of T / -ln(delta^2)); the top of the range
+    needs a larger one."""
+    if speed <= family.fine_above:
+        return family.delta2_max
+    w = min((speed - family.fine_above) / (family.top - family.fine_above), 1.0)
+    return round(family.delta2_max + w * (family.top_delta2_max - family.delta2_max), 6)
 
 
 def member_target(family: FamilyTarget, speed: float) -> GaitTarget:
@@ -66,6 +78,7 @@ def member_target(family: FamilyTarget, speed: float) -> GaitTarget:
         stance_friction_max=family.top_friction_max if fine else family.stance_friction_max,
         proximity=family.proximity,
         robust_speed=family.robust_speed,
+        delta2_max=delta2_bound(family, speed),
     )
 
 
@@ -99,7 +112,7 @@ class _Solver:
 
     def problem(self, speed: float) -> tuple[GaitProblem, GaitTarget]:
         target = member_target(self.family, speed)
-        key = target.stance_friction_max
+        key = (target.stance_friction_max, target.delta2_max)
         if key not in self._problems:
             self._problems[key] = GaitProblem(target)
         return self._problems[key], replace(target, speed=speed)
@@ -261,7 +274,7 @@ def write_members(members: list[Member], family: FamilyTarget, path: Path) -> No
         "kind": "family",
         "M": family.M,
         "nominal_speed": family.start_speed,
-        "interpolation": "pchip of the family chart over the member speeds",
+        "interpolation": "natural cubic spline of the family chart over the member speeds",
         "target": asdict(family),
         "report": [m.summary() for m in members],
         "members": [asdict(m) for m in members],
