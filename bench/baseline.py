@@ -12,7 +12,6 @@ project's run) at the same rates: the high level every update period, the critic
 
 from __future__ import annotations
 
-import math
 import time
 from types import SimpleNamespace
 
@@ -25,18 +24,21 @@ class SolveIvpBaseline:
 
         from rabbit.gait import Gait
         from rabbit.hybrid import FLBSGains, post_impact_orbit_state
-        from rabbit.scenario import load_scenario
+        from rabbit.knobs import knob_map
+        from rabbit.scenario import Scenario, load_scenario
 
         try:
-            from rabbit.simulate import _Controller
+            from rabbit.simulate import _Controller, reachable_range
         except ImportError as exc:  # the hook is private to rabbit.simulate
             raise RuntimeError(
                 f"bench/baseline.py reuses rabbit.simulate._Controller, which moved: {exc}"
             ) from exc
         self._solve_ivp = solve_ivp
         self._Controller = _Controller
-        self.sc = load_scenario(scenario)
+        self.sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.gait = Gait.load(self.sc.gait)
+        self.knobs = knob_map(self.gait, self.sc.high_level)
+        self.reachable = reachable_range(self.knobs, self.sc.knobs, self.sc.high_level)
         if self.gait.M != 3:
             raise RuntimeError(f"the baseline is written for M = 3, gait has M = {self.gait.M}")
         ll = self.sc.low_level
@@ -82,8 +84,7 @@ class SolveIvpBaseline:
                 np.asarray(self.u_io(self.q0, self.dq0, beta0, dbeta, gains)).ravel(),
             ]
         )
-        reachable = {"speed_min": math.nan, "speed_max": math.nan}
-        ctl = self._Controller(self.sc, self.gait, self.dt, reachable, lambda msg: None)
+        ctl = self._Controller(self.sc, self.knobs, self.dt, self.reachable, lambda msg: None)
         cmd = SimpleNamespace(beta=beta0.copy(), dbeta=dbeta.copy(), tau_dist=tau.copy())
         every = ctl.every
         t, x, step, t_step_start = 0.0, x0, 0, 0.0
@@ -92,7 +93,21 @@ class SolveIvpBaseline:
         def tick(t_k, x_k, beta_k, step_k, start_k):
             out = vf(x_k, beta_k, dbeta, gains, tau, opts)
             y, dy = np.asarray(out[1]).ravel(), np.asarray(out[2]).ravel()
-            ctl(SimpleNamespace(t=t_k, step=step_k, t_step_start=start_k, x=x_k, y=y, dy=dy), cmd)
+            foot_p, foot_v = (np.asarray(v).ravel() for v in self.foot(x_k[0:5], x_k[5:10]))
+            ctl(
+                SimpleNamespace(
+                    t=t_k,
+                    step=step_k,
+                    t_step_start=start_k,
+                    x=x_k,
+                    y=y,
+                    dy=dy,
+                    foot_p=foot_p,
+                    foot_v=foot_v,
+                    impact=False,
+                ),
+                cmd,
+            )
 
         while step < n_steps:
             # the high level updates cmd.beta and cmd.dbeta at this tick

@@ -27,7 +27,23 @@ from .common import Row, calibrate, set_ratios, stats_row
 
 SECTION = "closed loop"
 PROFILE = "closed loop profile, {what}: where a control tick goes"
-SCENARIO = "paper-step"
+
+
+def paper_scenario():
+    """paper-step as the paper runs it: the `paper` gait (M = 3), the torso knob, and the
+    paper's plant (no torque limit; friction recorded, not enforced). The baseline below is
+    written for that gait, so both sides of the comparison do the same work."""
+    import dataclasses
+
+    from rabbit.scenario import Plant, load_scenario
+
+    sc = load_scenario("paper-step")
+    return dataclasses.replace(
+        sc, gait="paper", knobs=("torso",), plant=Plant(torque_limit=0.0, contact="report")
+    )
+
+
+SCENARIO = paper_scenario
 PLAIN_STEPS = 10  # paper-step walks at 1.0 m/s until step 15: the high level never saturates
 
 
@@ -35,7 +51,7 @@ def _simulate(out: Path | None, steps: int | None = None) -> tuple[dict, float]:
     from rabbit.simulate import simulate
 
     t0 = time.perf_counter()
-    summary = simulate(SCENARIO, steps=steps, out=out, figures=False, progress=False)
+    summary = simulate(SCENARIO(), steps=steps, out=out, figures=False, progress=False)
     return summary, time.perf_counter() - t0
 
 
@@ -67,7 +83,7 @@ def run(ctx) -> list[Row]:
     ctx.cache["closed_loop_sim_time"] = summary["simulated_time"]
 
     # ------------------------------------------------- first n_base steps: project vs SciPy
-    baseline = SolveIvpBaseline(ctx.casadi_functions, SCENARIO)
+    baseline = SolveIvpBaseline(ctx.casadi_functions, SCENARIO())
     proj, base, diffs, evals = [], [], [], []
     for r in range(repeats):
         out = ctx.workdir / f"paper-step-{n_base}-{r}"

@@ -99,7 +99,7 @@ class HighLevel:
     update_period: float = 0.01
     saturation_bisections: int = 6
     knob_scales: tuple[float, ...] = (0.3, 0.05)
-    pace_scale: float = 0.3
+    pace_scale: float = 1.0
     torso_bounds: tuple[float, ...] = (1.1, 2.2)
     step_bounds: tuple[float, ...] = (0.3, 0.9)
     demand_filter: float = 0.2
@@ -107,7 +107,7 @@ class HighLevel:
     speed_tube: float = 0.3
     impact_window: float = 0.75
     max_rate: float = 0.5
-    lead: float = 2.0
+    lead: float = 1.5
     integral_band: float = 0.02
 
 

@@ -116,6 +116,11 @@ def reachable_range(knobs: KnobMap, active: tuple[str, ...], params: HighLevel, 
     }
 
 
+SHAPING_DELAY = 4.0
+"""Group delay of the demand shaping at low frequency, in units of demand_filter: each of
+the two cascaded critically damped stages delays a slow signal by 2 tau. The lead adds it
+back, so a smooth demand (a sine) is not delayed by the shaping meant for steps."""
+
 REFERENCE_TAU = 0.1
 """Time constant [s] with which the limited reference returns to the shaped demand."""
 
@@ -175,7 +180,9 @@ class _Controller:
         if self.k % self.every == 0:
             self.shaper.update(v_des, demand.derivative(s) * dsigma, self.period)
             trust = float(self.critic.alpha[0] / self.critic.alpha_nominal[0])
-            target, dtarget = self.shaper.led(self.sc.high_level.lead * self.lag * trust)
+            hp = self.sc.high_level
+            lead = (hp.lead * self.lag + SHAPING_DELAY * hp.demand_filter) * trust
+            target, dtarget = self.shaper.led(lead)
             lo, hi = self._tube()
             v_r, dv_r = self.reference.update(target, dtarget, lo, hi, self.period)
             self.k_from = self.k_cmd

@@ -48,8 +48,8 @@ class FamilyTarget:
     stance_friction_max: float = 0.6
     top_friction_max: float = 0.6  # stance friction bound of members above fine_above
     robust_speed: float = 0.2  # contact limits hold from 0.8 to 1.2 x the orbit speed
-    delta2_max: float = 0.6  # impact contraction per step up to fine_above ...
-    top_delta2_max: float = 0.85  # ... rising linearly to this at `top`
+    delta2_max: float = 0.9  # impact contraction per step up to fine_above ...
+    top_delta2_max: float = 0.9  # ... changing linearly to this at `top`
     proximity: float = 5.0
     samples_per_segment: int = 12
     smoothing_sweeps: int = 2
