@@ -24,6 +24,7 @@ from .optimize import (
     GaitProblem,
     GaitTarget,
     free_data_vector,
+    solve_at,
     verify,
 )
 
@@ -119,14 +120,7 @@ class _Solver:
 
     def member(self, z0: np.ndarray, speed: float) -> tuple[Member, np.ndarray]:
         prob, target = self.problem(speed)
-        z1, slack, _ = prob.solve_elastic(z0, speed, z_ref=z0)
-        if slack > 1e-5:
-            raise GaitOptimizationError(
-                f"no feasible member at {speed:.4f} m/s (slack {slack:.3g})"
-            )
-        z2, st = prob.solve(z1, speed, z_ref=z0)
-        if not st["success"]:
-            raise GaitOptimizationError(f"member at {speed:.4f} m/s: {st['return_status']}")
+        z2 = solve_at(prob, z0, speed, f"family member {speed:.4f} m/s", z_ref=z0)
         beta = np.array(prob.beta_fn(z2))
         margins, failures, _ = verify(beta, target, prob.p)
         if failures:
@@ -239,7 +233,6 @@ def smooth(members: list[Member], family: FamilyTarget, log=print, sweeps: int =
             a, m, b = members[i - 1], members[i], members[i + 1]
             w = (m.speed - a.speed) / (b.speed - a.speed)
             ref = (1 - w) * np.array(a.z) + w * np.array(b.z)
-            prob, _ = solver.problem(m.speed)
             try:
                 new, _ = solver.member(ref, m.speed)
             except GaitOptimizationError as exc:

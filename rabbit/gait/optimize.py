@@ -454,16 +454,29 @@ def verify(beta: np.ndarray, target: GaitTarget, p: ModelParams) -> tuple[dict, 
     return dict(zip(zero_dynamics.MARGIN_NAMES, np.array(v).ravel().tolist())), failures, warnings
 
 
+def solve_at(
+    prob: GaitProblem,
+    z: np.ndarray,
+    speed: float,
+    what: str,
+    *,
+    z_ref: np.ndarray | None = None,
+    verbose: bool = False,
+) -> np.ndarray:
+    """The elastic solve from z (always feasible), then the hard solve from its result; a
+    leftover slack or a failed hard solve raises GaitOptimizationError naming `what`."""
+    z2, slack, _ = prob.solve_elastic(z, speed, verbose=verbose, z_ref=z_ref)
+    if slack > 1e-5:
+        raise GaitOptimizationError(f"{what}: no feasible gait at {speed} m/s (slack {slack:.3g})")
+    z3, st = prob.solve(z2, speed, verbose=verbose, z_ref=z_ref)
+    if not st["success"]:
+        raise GaitOptimizationError(f"{what} at {speed} m/s: {st['return_status']}")
+    return z3
+
+
 def _continue_to(prob: GaitProblem, z, speed: float, name: str, verbose: bool, log):
     """One continuation stage: the feasible optimum at an intermediate speed."""
-    z2, slack, _ = prob.solve_elastic(z, speed, verbose=verbose)
-    if slack > 1e-5:
-        raise GaitOptimizationError(
-            f"{name}: continuation stalled at {speed} m/s (slack {slack:.3g})"
-        )
-    z3, st = prob.solve(z2, speed, verbose=verbose)
-    if not st["success"]:
-        raise GaitOptimizationError(f"{name}: continuation at {speed} m/s: {st['return_status']}")
+    z3 = solve_at(prob, z, speed, f"{name}: continuation", verbose=verbose)
     log(f"[{name}]   continuation: {speed:.3f} m/s")
     return z3
 
