@@ -116,3 +116,11 @@ def test_exported_table_evaluates_to_the_chart(family):
         ref, dref = family.chart(pace)
         np.testing.assert_allclose(c, ref, rtol=0, atol=1e-12)
         np.testing.assert_allclose(dc, dref, rtol=0, atol=1e-9)
+
+
+def test_report_lists_members_and_the_dense_scan(family):
+    rep = family.report(n_per_segment=4)
+    assert rep["kind"] == "family" and len(rep["members"]) == len(family.speeds)
+    assert rep["scan"]["points"] == 4 * (len(family.speeds) - 1) + 1
+    assert rep["scan"]["all_valid"] and rep["scan"]["monotone"]
+    assert [m["speed"] for m in rep["members"]] == family.speeds.tolist()

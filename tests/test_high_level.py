@@ -111,3 +111,15 @@ def test_eq30_saturates_at_the_border_and_stays_valid(family_knobs):
 def test_unknown_knob_is_refused(family_knobs):
     with pytest.raises(ValueError, match="not available"):
         AdaptiveDeforming(family_knobs, ("hip",), HighLevel())
+
+
+@requires_gcc
+@pytest.mark.parametrize("active", [("torso",), ("pace", "step_length"), ("torso", "step_length")])
+def test_any_subset_of_family_knobs_regulates(family_knobs, active):
+    hl = AdaptiveDeforming(family_knobs, active, HighLevel())
+    start = hl.state.beta_c.copy()
+    _drive(hl, 1.08, 40.0)
+    assert hl.state.speed == pytest.approx(1.08, abs=1e-3)
+    moved = np.flatnonzero(np.abs(hl.state.beta_c - start) > 1e-9)
+    assert set(moved) <= {family_knobs.names.index(k) for k in active}
+    assert family_knobs.valid(hl.state.beta_c)

@@ -159,6 +159,45 @@ class GaitFamily:
         c, _ = self.chart(k[0])
         return {"pace": float(k[0]), "torso": float(c[3] + k[1]), "step_length": float(c[0] + k[2])}
 
+    def report(self, n_per_segment: int = 16) -> dict:
+        """Members (speed, step, step time, torso, delta^2, peak torque, friction, F_n) and the
+        dense scan along the pace knob (validity, monotonicity, invariance, contact)."""
+        members = []
+        for speed, g in zip(self.speeds, self.members):
+            m = g.margins().values
+            members.append(
+                {
+                    "speed": float(speed),
+                    "step_length": m["step_length"],
+                    "step_time": m["step_time"],
+                    "torso": float(g.beta[1, -1]),
+                    "delta2": m["delta2"],
+                    "peak_torque": m["peak_torque"],
+                    "max_friction_ratio": m["max_friction_ratio"],
+                    "min_normal_force": m["min_normal_force"],
+                }
+            )
+        sc = self.scan(n_per_segment)
+        return {
+            "name": self.name,
+            "kind": "family",
+            "M": self.M,
+            "pace_range": list(self.pace_range),
+            "nominal_speed": self.nominal_speed,
+            "members": members,
+            "scan": {
+                "points": int(len(sc["pace"])),
+                "all_valid": bool(np.all(sc["valid"])),
+                "invalid_paces": sc["pace"][~sc["valid"]].tolist(),
+                "monotone": bool(np.all(np.diff(sc["speed"]) > 0)),
+                "max_speed_minus_pace": float(np.max(np.abs(sc["speed"] - sc["pace"]))),
+                "max_invariance_error": float(np.max(sc["inv"])),
+                "max_friction_ratio": float(np.max(sc["friction"])),
+                "min_normal_force": float(np.min(sc["normal_force"])),
+                "max_peak_torque": float(np.max(sc["torque"])),
+            },
+        }
+
     def table_text(self) -> str:
         """The interpolated chart as text for C: a gait family without Python.
 
