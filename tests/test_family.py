@@ -124,3 +124,10 @@ def test_report_lists_members_and_the_dense_scan(family):
     assert rep["scan"]["points"] == 4 * (len(family.speeds) - 1) + 1
     assert rep["scan"]["all_valid"] and rep["scan"]["monotone"]
     assert [m["speed"] for m in rep["members"]] == family.speeds.tolist()
+
+
+def test_family_figure_is_written(family, tmp_path):
+    from rabbit.gait.family_plot import plot_family
+
+    path = plot_family(family, tmp_path / "family.png", n_per_segment=2)
+    assert path.stat().st_size > 20_000
