@@ -4,6 +4,7 @@ from codegen.params import ModelFileError as ModelFileError
 from codegen.params import ModelParams as ModelParams
 from codegen.params import load_model as load_model_params
 
+from ._cli import InputError as InputError
 from ._library import StaleGeneratedCodeError as StaleGeneratedCodeError
 from ._native import BuildError as BuildError
 from .model import ImpactResult as ImpactResult
@@ -12,6 +13,7 @@ from .model import Model as Model
 __all__ = [
     "BuildError",
     "ImpactResult",
+    "InputError",
     "Model",
     "ModelFileError",
     "ModelParams",

@@ -200,6 +200,14 @@ FALL_CAUSES = (
 )
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during HybridSimulator.run: `result` is what was computed up to it."""
+
+    def __init__(self, result: HybridResult):
+        super().__init__("interrupted")
+        self.result = result
+
+
 class FallError(RuntimeError):
     """Raised instead of returning when HybridOptions.raise_on_fall is set."""
 
@@ -561,6 +569,28 @@ class HybridSimulator:
         w.rec.add(w.t, x, w.step, mon)
         w.fall = self._check(w)
         t_end = math.inf if t_final is None else t_final
+        try:
+            self._loop(w, state, t_end, n_steps, hook)
+        except KeyboardInterrupt as exc:
+            raise Interrupted(self._result(w, trim=True)) from exc
+        if w.fall is not None and o.raise_on_fall:
+            raise FallError(w.fall)
+        return self._result(w)
+
+    def _result(self, w: _Walk, trim: bool = False) -> HybridResult:
+        """The result so far; trim: cut the samples to a length all recorded arrays share
+        (an interrupt can land between two appends)."""
+        if trim:
+            rec = w.rec
+            names = ("t", "x", "step", "y", "dy", "S", "V")
+            n = min(len(getattr(rec, k)) for k in names)
+            for k in names:
+                setattr(rec, k, getattr(rec, k)[:n])
+        final = HybridState(w.t, w.x, w.cmd.beta, w.cmd.dbeta, w.step, w.t_step_start, w.complete)
+        return HybridResult(list(w.steps), w.rec.trajectory(), w.fall, final, w.n_ticks)
+
+    def _loop(self, w: _Walk, state: HybridState, t_end: float, n_steps, hook) -> None:
+        o = self.options
         k = 0
         while w.fall is None and w.t < t_end - 1e-12:
             if hook is not None:
@@ -589,10 +619,6 @@ class HybridSimulator:
             w.stats.add(w.x[10:14], w.mon, self._limit)
             w.rec.add(w.t, w.x, w.step, w.mon)
             w.fall = w.fall or self._check(w)
-        if w.fall is not None and o.raise_on_fall:
-            raise FallError(w.fall)
-        final = HybridState(w.t, w.x, w.cmd.beta, w.cmd.dbeta, w.step, w.t_step_start, w.complete)
-        return HybridResult(w.steps, w.rec.trajectory(), w.fall, final, w.n_ticks)
 
     def _tick(self, w: _Walk, dt: float, n_steps: int | None) -> bool:
         """Advance w by dt, through an impact if there is one; True when n_steps are done or

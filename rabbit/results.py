@@ -1,10 +1,19 @@
-"""Results of a closed-loop run: steps.csv, trajectory.npz, summary.json and the summary table."""
+"""Results of a closed-loop run: steps.csv, trajectory.npz, summary.json, columns.json and
+the summary table (docs/results.md).
+
+A run's folder is written atomically: `stage(out)` makes a temporary folder beside it, the
+files (and figures) go there, and `commit(stage, out)` replaces `out` only then; a run that
+fails or is interrupted leaves an earlier `out` untouched and its files in `out.partial/`
+(`commit_partial`), with `partial` (the reason) in its summary.json.
+"""
 
 from __future__ import annotations
 
 import csv
 import json
 import math
+import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +41,46 @@ STEP_COLUMNS = (
     "slip_ticks",
     "impact_slip",
 )
+STEP_UNITS = {
+    "step": ("-", "step index, 0-based"),
+    "t_start": ("s", "time of the step's start (the previous impact)"),
+    "t_impact": ("s", "time of the step's impact"),
+    "step_length": ("m", "walked step length (swing foot x at the impact)"),
+    "v_actual": ("m/s", "walked average speed of the step, step_length / duration"),
+    "v_desired": ("m/s", "demanded speed of the step"),
+    "v_recommended": ("m/s", "speed F of the gait the high level recommends at the step's end"),
+    "pace": ("m/s", "pace knob (gait family); empty/nan on a single gait"),
+    "torso": ("rad", "torso angle at impact of the commanded gait (beta_c[0])"),
+    "step_length_c": ("m", "step length of the commanded gait (beta_c[1])"),
+    "psi": ("-", "critic's performance index at the step's end"),
+    "alpha1": ("1/s", "gain alpha1 of the adaptive law at the step's end"),
+    "alpha2": ("1/s", "gain alpha2 of the adaptive law at the step's end"),
+    "peak_abs_u": ("N m", "largest |u| over the step's joints and ticks"),
+    "min_normal_force": ("N", "smallest normal ground reaction of the stance foot"),
+    "max_friction_ratio": ("-", "largest |F_x| / F_y of the stance foot"),
+    "saturated": ("0/1", "the demand was held at the border of the reachable range"),
+    "disturbed": ("0/1", "a disturbance pulse acted during the step"),
+    "slip_ticks": ("-", "ticks outside the friction cone (contact = report)"),
+    "impact_slip": ("0/1", "the impact impulse left the friction cone"),
+}
+TRAJECTORY_UNITS = {
+    "t": ("s", "time at each control tick"),
+    "q": ("rad", "joint and absolute angles q1..q5 (SPEC section 3)"),
+    "dq": ("rad/s", "their rates"),
+    "u": ("N m", "joint torques applied (after the plant's torque limit)"),
+    "step": ("-", "step index of each tick"),
+    "beta_c": ("rad, m", "commanded torso angle at impact and step length"),
+    "pace": ("m/s", "commanded pace (gait family only)"),
+    "psi": ("-", "critic's performance index"),
+    "alpha": ("1/s", "gains alpha1, alpha2 of the adaptive law"),
+    "v_desired": ("m/s", "demanded speed"),
+    "tau_dist": ("N m", "disturbance torques on the 4 joints"),
+    "y_norm": ("rad, rad/s", "output error ||(y, dy)|| of the low level"),
+    "stance_foot_x": ("m", "x of the stance foot"),
+}
+FILES = ("steps.csv", "trajectory.npz", "summary.json", "columns.json")
+"""The data files of a run folder (figures and animation.gif come beside them)."""
+
 SETTLE_TOL = 0.02
 REACH_TOL = 1e-4
 """A demand within this (relative) of the border of the reachable range counts as reachable:
@@ -69,7 +118,7 @@ def write_steps_csv(rows: list[dict], path: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=STEP_COLUMNS, extrasaction="ignore")
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in r.items()})
+            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
 
 
 def _segments(res: RunResults) -> list[tuple[int, int]]:
@@ -156,6 +205,9 @@ def summarize(res: RunResults) -> dict:
         "max_friction_ratio": max((r["max_friction_ratio"] for r in rows), default=math.nan),
         "saturated_steps": int(sat.sum()),
         "max_tracking_error": float(np.max(traj["y_norm"])) if len(traj["y_norm"]) else math.nan,
+        "max_output_error": float(np.max(traj["y_norm"])) if len(traj["y_norm"]) else math.nan,
+        "speed_error_rms": float(np.sqrt(np.mean((va - vd) ** 2))) if len(rows) else math.nan,
+        "speed_error_max": float(np.max(np.abs(va - vd))) if len(rows) else math.nan,
         "disturbance": res.disturbance,
         "plant": res.plant,
         "slip_ticks": int(sum(r.get("slip_ticks", 0) for r in rows)),
@@ -227,13 +279,129 @@ def format_summary(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def write_all(res: RunResults, out: Path) -> dict:
-    """steps.csv, trajectory.npz, summary.json; returns the summary."""
-    out.mkdir(parents=True, exist_ok=True)
+def write_columns_json(path: Path) -> None:
+    """columns.json: name -> {unit, description} of steps.csv and trajectory.npz."""
+    doc = {
+        "steps.csv": {k: {"unit": u, "description": d} for k, (u, d) in STEP_UNITS.items()},
+        "trajectory.npz": {
+            k: {"unit": u, "description": d} for k, (u, d) in TRAJECTORY_UNITS.items()
+        },
+    }
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def write_files(res: RunResults, out: Path, extra: dict | None = None) -> dict:
+    """steps.csv, trajectory.npz, summary.json, columns.json into the (existing) folder out;
+    returns the summary (with `extra` merged in)."""
     write_steps_csv(res.steps, out / "steps.csv")
-    np.savez_compressed(out / "trajectory.npz", **res.trajectory)
+    names = [k for k in res.trajectory]
+    units = [TRAJECTORY_UNITS.get(k, ("", ""))[0] for k in names]
+    np.savez_compressed(
+        out / "trajectory.npz",
+        **res.trajectory,
+        names=np.array(names, dtype=str),
+        units=np.array(units, dtype=str),
+    )
+    write_columns_json(out / "columns.json")
     summary = summarize(res)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable) + "\n")
+    summary.update(extra or {})
+    write_json(summary, out / "summary.json")
+    return summary
+
+
+def strict_json(doc: dict) -> str:
+    """Strict JSON text (no NaN/inf: they become null, listed under `null_values`)."""
+    nulls: list[str] = []
+    clean = _strict(doc, "", nulls)
+    if nulls and isinstance(clean, dict):
+        clean["null_values"] = {
+            k: "not a finite number (no data: e.g. no step completed)" for k in nulls
+        }
+    return json.dumps(clean, indent=2, allow_nan=False)
+
+
+def write_json(doc: dict, path: Path) -> None:
+    """Strict JSON (no NaN/inf: they become null, listed under `null_values` with the reason)."""
+    path.write_text(strict_json(doc) + "\n")
+
+
+def _strict(o, where: str, nulls: list):
+    if isinstance(o, dict):
+        return {k: _strict(v, f"{where}.{k}" if where else str(k), nulls) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_strict(v, f"{where}[{i}]", nulls) for i, v in enumerate(o)]
+    if isinstance(o, np.ndarray):
+        return _strict(o.tolist(), where, nulls)
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        nulls.append(where)
+        return None
+    return o
+
+
+def _tmp_name(out: Path, tag: str) -> Path:
+    return out.parent / f".{out.name}.{tag}-{os.getpid()}"
+
+
+def stage(out: Path) -> Path:
+    """A new empty folder beside `out` to write a run into (see commit)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp_name(out, "tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    return tmp
+
+
+def _replace(src: Path, dst: Path) -> None:
+    """Put folder src at dst, removing what was at dst (only once src is in place)."""
+    old = None
+    if dst.exists() or dst.is_symlink():
+        old = _tmp_name(dst, "old")
+        if old.exists():
+            shutil.rmtree(old)
+        dst.rename(old)
+    src.rename(dst)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def commit(tmp: Path, out: Path) -> None:
+    """Replace `out` by the complete run in `tmp`; a stale `out.partial` goes too."""
+    out = Path(out)
+    _replace(tmp, out)
+    shutil.rmtree(partial_dir(out), ignore_errors=True)
+
+
+def partial_dir(out: Path) -> Path:
+    out = Path(out)
+    return out.with_name(out.name + ".partial")
+
+
+def commit_partial(tmp: Path, out: Path) -> Path:
+    """Move an incomplete run in `tmp` to out.partial/ (out is left as it was)."""
+    dst = partial_dir(out)
+    _replace(tmp, dst)
+    return dst
+
+
+def discard(tmp: Path) -> None:
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_all(res: RunResults, out: Path | str, extra: dict | None = None) -> dict:
+    """steps.csv, trajectory.npz, summary.json, columns.json into `out`, atomically (the
+    folder is replaced only when every file is written); returns the summary."""
+    out = Path(out)
+    tmp = stage(out)
+    try:
+        summary = write_files(res, tmp, extra)
+    except BaseException:
+        discard(tmp)
+        raise
+    commit(tmp, out)
     return summary
 
 

@@ -29,6 +29,8 @@ KNOBS = ("pace", "torso", "step_length")
 `step_length` deform the gait (absolute on a single gait, offsets on a family)."""
 PLANT_ENGINES = ("rigid",)
 PLANT_CONTACTS = ("strict", "report")
+ALPHA_MAX = 10.0
+"""Largest accepted gain alpha1, alpha2 [1/s] of the adaptive law."""
 
 
 class ScenarioError(ValueError):
@@ -347,6 +349,14 @@ def _check_table(path, name, obj) -> None:
             raise _err(path, "demand.kind", f"must be 'steps' or 'sine', got {obj.kind!r}")
         if obj.kind == "sine" and obj.mean - abs(obj.amplitude) <= 0:
             raise _err(path, "demand.amplitude", "the demanded speed must stay > 0")
+        after = [c[0] for c in obj.changes]
+        if any(b <= a for a, b in zip(after, after[1:])):
+            given = [list(c) for c in obj.changes]
+            raise _err(
+                path,
+                "demand.changes",
+                f"the steps must increase strictly, got {given}; list the changes in step order",
+            )
     if isinstance(obj, Disturbance) and not 0 < obj.share <= 1:
         raise _err(path, "disturbance.share", f"must be in (0, 1], got {obj.share}")
     if isinstance(obj, Critic) and not obj.alpha_min > 0:
@@ -358,6 +368,23 @@ def _check_table(path, name, obj) -> None:
             )
         if not obj.speed_tube < 1:
             raise _err(path, "high_level.speed_tube", f"must be < 1, got {obj.speed_tube}")
+        for key in ("torso_bounds", "step_bounds"):
+            lo, hi = getattr(obj, key)
+            if not lo < hi:
+                raise _err(
+                    path,
+                    f"high_level.{key}",
+                    f"must be [low, high] with low < high, got [{lo}, {hi}]; swap them",
+                )
+        for key in ("alpha1", "alpha2"):
+            value = getattr(obj, key)
+            if not 0 < value <= ALPHA_MAX:
+                raise _err(
+                    path,
+                    f"high_level.{key}",
+                    f"must be in (0, {ALPHA_MAX:g}] 1/s (the paper uses 0.3), got {value:g}; a "
+                    "larger gain moves the knobs faster than the gait can follow",
+                )
     if isinstance(obj, LowLevel) and obj.substeps > 16:
         raise _err(path, "low_level.substeps", f"must be <= 16, got {obj.substeps}")
     if isinstance(obj, Plant):
@@ -389,9 +416,11 @@ def _torque_limit(path, key, v) -> float:
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
+    if p.is_dir():
+        raise ScenarioError(f"scenario file {p}: is a folder; give a .toml file or a built-in name")
     if p.suffix == ".toml" or len(p.parts) > 1:
         if not p.is_file():
-            raise ScenarioError(f"scenario file {p}: no such file")
+            raise ScenarioError(f"scenario file {p}: no such file; check the path")
         return p
     builtin = SCENARIOS_DIR / f"{name_or_path}.toml"
     if not builtin.is_file():
@@ -448,3 +477,37 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             )
         kw["plant"] = replace(plant, torque_limit=legacy)
     return Scenario(**kw)
+
+
+def run_warnings(sc: Scenario, n_steps: int) -> list[str]:
+    """Warnings on a scenario run for `n_steps` steps (not errors: the run can go on)."""
+    out = []
+    d = sc.disturbance
+    if d is not None and d.amplitude != 0.0 and d.n_steps > 0:
+        end = d.first_step + d.n_steps
+        if d.first_step >= n_steps:
+            out.append(
+                f"scenario {sc.name}: the disturbance starts at step {d.first_step}, after the "
+                f"last step of this {n_steps}-step run: no disturbance is applied; use "
+                f"--steps {end} or more"
+            )
+        elif end > n_steps:
+            out.append(
+                f"scenario {sc.name}: the disturbance (steps {d.first_step}-{end - 1}) is cut "
+                f"off by --steps {n_steps}: {end - n_steps} of its {d.n_steps} steps are not "
+                f"applied; use --steps {end} or more"
+            )
+    return out
+
+
+def run_notes(sc: Scenario, n_steps: int) -> list[str]:
+    """Facts of a run of `n_steps` steps worth a note in its summary (not warnings)."""
+    out = []
+    if sc.demand.kind == "steps":
+        late = [a for a, _ in sc.demand.changes if a >= n_steps]
+        if late:
+            out.append(
+                f"scenario {sc.name}: demand change(s) after step(s) {late} fall beyond this "
+                f"{n_steps}-step run and are not applied"
+            )
+    return out

@@ -5,13 +5,19 @@
 The low level (FLBS, impacts) runs in generated C through rabbit.hybrid; the high level
 (adaptive deforming, eq. 28-30) and the critic (eq. 31-32) run in Python every
 `high_level.update_period` seconds (default 10 ms) and every tick respectively. Writes
-DIR/steps.csv, DIR/trajectory.npz, DIR/summary.json, the figures and an animation.
+DIR/steps.csv, DIR/trajectory.npz, DIR/summary.json, DIR/columns.json, the figures and an
+animation, atomically: an interrupted (Ctrl-C: exit status 130) or failed run leaves an
+earlier DIR as it was and writes what it computed to DIR.partial/ (docs/results.md). A bad
+argument or file: exit status 2 and one line on stderr (--debug: the traceback).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
+import numbers
+import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
@@ -19,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .gait import Gait, UnknownGaitError, load_gait
+from ._cli import InputError, Parser, one_line, out_dir
+from ._cli import run as run_cli
+from .gait import Gait, UnknownGaitError, gait_path, load_gait
 from .gait.atlas import sweep
 from .gait.family import GaitFamily
 from .high_level import (
@@ -29,10 +37,28 @@ from .high_level import (
     ReferenceLimiter,
     ShapedDemand,
 )
-from .hybrid import FLBSGains, HybridOptions, HybridSimulator, post_impact_orbit_state
+from .hybrid import (
+    FLBSGains,
+    HybridOptions,
+    HybridSimulator,
+    post_impact_orbit_state,
+)
 from .knobs import KnobMap, knob_map
-from .results import REACH_TOL, RunResults, format_summary, summarize, write_all
-from .scenario import HighLevel, Scenario, ScenarioError, load_scenario
+from .results import (
+    REACH_TOL,
+    RunResults,
+    commit,
+    commit_partial,
+    discard,
+    format_summary,
+    partial_dir,
+    stage,
+    summarize,
+    write_all,  # noqa: F401 (public through rabbit.simulate)
+    write_files,
+    write_json,
+)
+from .scenario import HighLevel, Scenario, ScenarioError, load_scenario, run_notes, run_warnings
 
 
 @dataclass
@@ -328,22 +354,62 @@ def _progress(i: int, n: int, v: float, v_des: float, tty: bool, width: int = 30
     return f"rabbit: {text}\n" if i % 10 == 0 or i == n else None
 
 
+START_GAP = 0.05
+"""A demand this far (relative) from the start gait's speed at step 0 gets a note."""
+
+LONG_RUN = 500
+"""Runs of more steps than this say their expected length at the start."""
+
+
+def check_animation_steps(steps: tuple[int, int] | None, n_steps: int) -> None:
+    """--animate-steps FIRST LAST against a run of n_steps steps (before simulating)."""
+    if steps is None:
+        return
+    first, last = steps
+    if first > last:
+        raise InputError(
+            f"--animate-steps {first} {last}: FIRST is after LAST; give FIRST <= LAST, "
+            f"e.g. --animate-steps {last} {first}"
+        )
+    if first < 0 or last > n_steps - 1:
+        raise InputError(
+            f"--animate-steps {first} {last}: outside the run's steps 0..{n_steps - 1}; "
+            f"choose steps in 0..{n_steps - 1} (or change --steps)"
+        )
+
+
 def simulate(
     scenario: str | Path | Scenario = "paper-step",
     *,
     gait: str | None = None,
     steps: int | None = None,
-    out: Path | None = None,
+    out: str | Path | None = None,
     progress: bool = True,
     figures: bool = True,
     animation: bool = True,
     animation_steps: tuple[int, int] | None = None,
+    command: list[str] | None = None,
 ) -> dict:
-    """Run a scenario; write its files into `out` (if given); return the summary dict."""
+    """Run a scenario; write its files into `out` (if given); return the summary dict.
+
+    `out` is written atomically (docs/results.md): the files go into a temporary folder
+    beside it, which replaces `out` when the run is complete. A run that fails or is
+    interrupted (KeyboardInterrupt, re-raised) leaves an earlier `out` as it was and writes
+    what it computed to `out.partial/`, its summary.json saying why (`partial`).
+    Warnings (unreachable demand, a disturbance cut off by `steps`) go to stderr also with
+    progress=False.
+    """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     n_steps = steps if steps is not None else sc.steps
+    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral):
+        raise InputError(f"--steps must be an integer, got {n_steps!r}")
+    n_steps = int(n_steps)
     if n_steps < 1:
-        raise ScenarioError(f"--steps must be >= 1, got {n_steps}")
+        raise ScenarioError(f"--steps must be >= 1, got {n_steps}; give a positive number")
+    if out is not None:
+        out = out_dir(out, replaced=True)
+    if figures and animation:
+        check_animation_steps(animation_steps, n_steps)
     g = load_gait(gait or sc.gait)
     knobs = knob_map(g, sc.high_level)
     if "pace" in sc.knobs and not isinstance(g, GaitFamily):
@@ -352,6 +418,16 @@ def simulate(
             "single gait; use --gait family or knobs from ('torso', 'step_length')"
         )
     say = (lambda m: print(m, file=sys.stderr, flush=True)) if progress else (lambda m: None)
+    notes: list[str] = []
+
+    def warn(m: str) -> None:
+        lead = "\n" if m.startswith("\n") and progress and sys.stderr.isatty() else ""
+        print(f"{lead}rabbit: warning: {m.strip()}", file=sys.stderr, flush=True)
+
+    for w in run_warnings(sc, n_steps):
+        warn(w)
+        notes.append(w)
+    notes += run_notes(sc, n_steps)
     ll = sc.low_level
     options = HybridOptions(
         dt=ll.dt,
@@ -370,7 +446,23 @@ def simulate(
         f"{'+'.join(sc.knobs)}, {n_steps} steps; reachable {reachable['speed_min']:.3f}-"
         f"{reachable['speed_max']:.3f} m/s"
     )
-    ctl = _Controller(sc, knobs, ll.dt, reachable, say)
+    ctl = _Controller(sc, knobs, ll.dt, reachable, warn)
+    v_start, v_demand = float(ctl.hl.state.speed), float(sc.demand.value(0.0))
+    if abs(v_demand - v_start) > START_GAP * v_start:
+        notes.append(
+            f"the demand starts at {v_demand:.3f} m/s while the robot starts on its start gait "
+            f"at {v_start:.3f} m/s: the first steps close that gap"
+        )
+    if n_steps > LONG_RUN:
+        sim_time = n_steps * ctl.t_pred
+        print(
+            f"rabbit: a long run: {n_steps} steps, about {sim_time:.0f} s of simulated time "
+            f"({ctl.t_pred:.3f} s per step); it can take minutes: Ctrl-C stops it and keeps "
+            f"what is done in {partial_dir(out) if out is not None else 'nothing (no out)'}",
+            file=sys.stderr,
+            flush=True,
+        )
+    provenance = _provenance(sc, g, gait or sc.gait, command)
     beta0 = ctl.beta_now
     q0, dq0 = post_impact_orbit_state(g.library, beta0)
     x0 = sim.initial_state(q0, dq0, beta0)
@@ -388,10 +480,74 @@ def simulate(
             if line:
                 print(line, end="", file=sys.stderr, flush=True)
 
-    result = sim.run(x0, beta0, n_steps=n_steps, hook=hook)
+    try:
+        result = sim.run(x0, beta0, n_steps=n_steps, hook=hook)
+    except KeyboardInterrupt as exc:
+        if progress and tty:
+            print(file=sys.stderr)
+        result = getattr(exc, "result", None)
+        if out is None or result is None:
+            raise
+        res = _results(sc, g, ctl, result, reachable, time.perf_counter() - start, notes)
+        reason = f"interrupted (Ctrl-C) after {len(result.steps)} of {n_steps} steps"
+        dst = _write_partial(res, out, {**provenance, "partial": reason})
+        print(
+            f"rabbit: interrupted after {len(result.steps)} of {n_steps} steps: partial results "
+            f"in {dst}/ ({out} is left as it was)",
+            file=sys.stderr,
+            flush=True,
+        )
+        exc.rabbit_reported = True
+        raise
     wall = time.perf_counter() - start
     if progress and tty:
         print(file=sys.stderr)
+    res = _results(sc, g, ctl, result, reachable, wall, notes)
+    if result.fall is not None:
+        f = result.fall
+        print(
+            f"rabbit: the robot fell at t = {f.time:.3f} s in step {f.step}: {f.cause} "
+            f"({f.detail}); results up to the fall are written",
+            file=sys.stderr,
+        )
+    if out is None:
+        summary = summarize(res)
+        summary.update(provenance)
+        return summary
+    tmp = stage(out)
+    try:
+        summary = write_files(res, tmp, provenance)
+    except BaseException:
+        discard(tmp)
+        raise
+    try:
+        if figures:
+            _figures(tmp, say, animation, animation_steps)
+    except BaseException as exc:
+        why = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else one_line(exc)
+        summary["partial"] = f"the figures failed: {why}"
+        write_json(summary, tmp / "summary.json")
+        dst = commit_partial(tmp, out)
+        print(
+            f"rabbit: the figures failed ({why}): the data are in {dst}/ ({out} is left as it was)",
+            file=sys.stderr,
+        )
+        raise
+    commit(tmp, out)
+    return summary
+
+
+def _write_partial(res: RunResults, out: Path, extra: dict) -> Path:
+    tmp = stage(out)
+    try:
+        write_files(res, tmp, extra)
+    except BaseException:
+        discard(tmp)
+        raise
+    return commit_partial(tmp, out)
+
+
+def _results(sc, g, ctl, result, reachable, wall, notes) -> RunResults:
     ctl._close_step(len(result.steps))
     res = _collect(sc, g, ctl, result, reachable, wall)
     for row, rec in zip(res.steps, result.steps):
@@ -403,17 +559,90 @@ def simulate(
         "friction": sc.plant.friction,
         "contact": sc.plant.contact,
     }
-    if result.fall is not None:
-        f = result.fall
-        print(
-            f"rabbit: the robot fell at t = {f.time:.3f} s in step {f.step}: {f.cause} "
-            f"({f.detail}); results up to the fall are written",
-            file=sys.stderr,
+    res.notes = list(notes) + _notes(res)
+    return res
+
+
+def _notes(res: RunResults) -> list[str]:
+    """What a reader of summary.json should know: saturation, slips, the fall."""
+    rows = res.steps
+    out = []
+    sat = sum(int(r["saturated"]) for r in rows)
+    if sat:
+        r = res.reachable
+        out.append(
+            f"{sat} of {len(rows)} steps saturated: the demand was outside the speed range "
+            f"reachable with {'+'.join(res.knobs)} ({r['speed_min']:.3f}-"
+            f"{r['speed_max']:.3f} m/s) and was held at its border"
         )
-    summary = write_all(res, out) if out is not None else summarize(res)
-    if out is not None and figures:
-        _figures(out, say, animation, animation_steps)
-    return summary
+    slips = sum(int(r.get("slip_ticks", 0)) for r in rows)
+    impact = sum(int(bool(r.get("impact_slip", 0))) for r in rows)
+    if slips or impact:
+        out.append(
+            f"friction cone violated in {slips} ticks and at {impact} impacts (counted, "
+            "contact = report)"
+        )
+    if res.fall is not None:
+        out.append(f"fell in step {res.fall['step']}: {res.fall['cause']}")
+    return out
+
+
+def _sha256(path) -> str | None:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except (OSError, TypeError):
+        return None
+
+
+def _git_commit() -> str | None:
+    root = Path(__file__).resolve().parent.parent
+    if not (root / ".git").exists():
+        return None
+    try:
+        proc = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return proc.stdout.strip() or None if proc.returncode == 0 else None
+
+
+def _provenance(sc: Scenario, g, gait_name, command) -> dict:
+    from importlib import metadata
+
+    try:
+        version = metadata.version("rabbit")
+    except metadata.PackageNotFoundError:
+        version = None
+    params = g.library.params
+    try:
+        gait_file = str(gait_path(gait_name))
+    except UnknownGaitError:
+        gait_file = None
+    scenario_file = sc.source or None
+    return {
+        "provenance": {
+            "package": "rabbit",
+            "version": version,
+            "git_commit": _git_commit(),
+            "command": list(command) if command is not None else list(sys.argv),
+            "model": {"file": str(params.source), "sha256": _sha256(params.source)},
+            "gait": {"file": gait_file, "sha256": _sha256(gait_file) if gait_file else None},
+            "scenario": {
+                "file": scenario_file,
+                "sha256": _sha256(scenario_file) if scenario_file else None,
+            },
+        },
+        "reachable_definition": (
+            "speed range of the valid region the knobs reach from the start gait "
+            "(rabbit.simulate.reachable_range: along the pace, or the connected valid "
+            "region of an atlas sweep inside high_level.torso_bounds/step_bounds); "
+            "`python -m rabbit.gait atlas` reports the valid cells of its own grid"
+        ),
+    }
 
 
 def _collect(
@@ -508,11 +737,11 @@ def _figures(out: Path, say, animation: bool, steps: tuple[int, int] | None = No
         from .animation import animate
 
         paths.append(animate(out, steps=steps))
-    say("rabbit: figures: " + ", ".join(str(p) for p in paths))
+    say("rabbit: figures: " + ", ".join(Path(p).name for p in paths))
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="python -m rabbit.simulate",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -531,9 +760,11 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="step range of animation.gif (default: 4 mid steps)",
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress (warnings still)")
+    parser.add_argument("--debug", action="store_true", help="tracebacks for errors")
     args = parser.parse_args(argv)
-    try:
+
+    def body() -> int:
         summary = simulate(
             args.scenario,
             gait=args.gait,
@@ -543,13 +774,13 @@ def main(argv: list[str] | None = None) -> int:
             figures=not args.no_figures,
             animation=not args.no_animation,
             animation_steps=tuple(args.animate_steps) if args.animate_steps else None,
+            command=["python", "-m", "rabbit.simulate", *(sys.argv[1:] if argv is None else argv)],
         )
-    except (ScenarioError, UnknownGaitError) as exc:
-        print(f"error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
-        return 2
-    print(format_summary(summary))
-    print(f"results in {args.out}/ (steps.csv, trajectory.npz, summary.json, figures)")
-    return 1 if summary["fell"] else 0
+        print(format_summary(summary))
+        print(f"results in {args.out}/ (steps.csv, trajectory.npz, summary.json, figures)")
+        return 1 if summary["fell"] else 0
+
+    return run_cli(body, args.debug)
 
 
 if __name__ == "__main__":

@@ -131,3 +131,15 @@ def test_family_figure_is_written(family, tmp_path):
 
     path = plot_family(family, tmp_path / "family.png", n_per_segment=2)
     assert path.stat().st_size > 20_000
+
+
+def test_gait_report_cli_on_the_family(capsys, tmp_path):
+    from rabbit.gait.__main__ import main
+
+    assert main(["report", "--gait", "family", "--figure", str(tmp_path / "f.png")]) == 0
+    out = capsys.readouterr().out
+    assert "dense scan (289 points): all valid" in out and (tmp_path / "f.png").is_file()
+    assert main(["report", "--gait", "family", "--json"]) == 0
+    import json
+
+    assert json.loads(capsys.readouterr().out)["scan"]["all_valid"] is True

@@ -79,12 +79,42 @@ def decode(mask: float) -> tuple[list[str], list[str]]:
 def gait_path(name: str | Path) -> Path:
     """rabbit/gaits/NAME.json for a committed name, else the path itself (must exist)."""
     path = Path(name)
-    if path.suffix != ".json":
-        path = GAITS_DIR / f"{name}.json"
+    looks_like_path = path.suffix == ".json" or len(path.parts) > 1
+    if looks_like_path:
+        if path.is_dir():
+            raise UnknownGaitError(f"gait file {path}: is a folder; give a .json gait file")
+        if not path.is_file():
+            raise UnknownGaitError(
+                f"gait file {path}: no such file; give an existing .json file or a committed "
+                f"gait name ({_known()})"
+            )
+        return path
+    path = GAITS_DIR / f"{name}.json"
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in GAITS_DIR.glob("*.json")))
-        raise UnknownGaitError(f"unknown gait {str(name)!r}: committed gaits are {known or 'none'}")
+        raise UnknownGaitError(f"unknown gait {str(name)!r}: committed gaits are {_known()}")
     return path
+
+
+def _known() -> str:
+    return ", ".join(sorted(p.stem for p in GAITS_DIR.glob("*.json"))) or "none"
+
+
+def _check_beta(path: Path, key: str, beta) -> None:
+    try:
+        arr = np.array(beta, dtype=float)
+    except (TypeError, ValueError):
+        raise UnknownGaitError(
+            f"{path}: key '{key}': must be 4 rows of M+1 numbers; fix or regenerate the file"
+        ) from None
+    if arr.ndim != 2 or arr.shape[0] != 4 or arr.shape[1] < 4:
+        raise UnknownGaitError(
+            f"{path}: key '{key}': must be 4 x (M+1) numbers with M >= 3, got shape "
+            f"{arr.shape}; fix or regenerate the file"
+        )
+    if not np.isfinite(arr).all():
+        raise UnknownGaitError(
+            f"{path}: key '{key}': contains NaN or inf; fix or regenerate the file"
+        )
 
 
 def read_gait_file(path: Path) -> dict:
@@ -92,9 +122,24 @@ def read_gait_file(path: Path) -> dict:
     try:
         data = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UnknownGaitError(f"{path}: not a valid gait file (JSON: {exc})") from None
+        raise UnknownGaitError(
+            f"{path}: not a valid gait file (JSON: {exc}); fix or regenerate the file"
+        ) from None
     if not isinstance(data, dict) or not ("beta" in data or "members" in data):
         raise UnknownGaitError(f"{path}: not a gait file (needs 'beta' or 'members')")
+    if "beta" in data and data.get("kind") != "family":
+        _check_beta(path, "beta", data["beta"])
+    if data.get("kind") == "family":
+        members = data.get("members")
+        if not isinstance(members, list) or len(members) < 2:
+            raise UnknownGaitError(
+                f"{path}: key 'members': must be a list of at least 2 gaits; fix or "
+                "regenerate the file"
+            )
+        for i, m in enumerate(members):
+            if not isinstance(m, dict) or "beta" not in m:
+                raise UnknownGaitError(f"{path}: key 'members[{i}]': needs 'beta'")
+            _check_beta(path, f"members[{i}].beta", m["beta"])
     return data
 
 
@@ -151,7 +196,8 @@ class Gait:
         data = read_gait_file(path)
         if data.get("kind") == "family":
             raise UnknownGaitError(
-                f"{path} is a gait family: load it with rabbit.gait.load_gait() or GaitFamily"
+                f"{path} is a gait family: give a single gait (e.g. paper), or load it with "
+                "rabbit.gait.load_gait() or GaitFamily"
             )
         return cls(np.array(data["beta"]), model=model, name=data.get("name", path.stem), meta=data)
 

@@ -4,18 +4,65 @@ and gait files for the C examples."""
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
-from . import GAITS_DIR, Gait, UnknownGaitError
+from .._cli import InputError, Parser, out_dir, out_file
+from .._cli import run as run_cli
+from . import GAITS_DIR, Gait, gait_path, read_gait_file
+
+
+def _report_family(family, args) -> int:
+    """Members and the dense scan along the pace knob; --figure writes the family figure."""
+    from ..results import strict_json
+
+    rep = family.report()
+    if args.figure is not None:
+        from .family_plot import plot_family
+
+        rep["figure"] = str(plot_family(family, args.figure))
+    if args.json:
+        print(strict_json(rep))
+        return 0
+    lo, hi = rep["pace_range"]
+    print(
+        f"gait family '{rep['name']}' (M = {rep['M']}, model '{args.model}'): "
+        f"pace {lo:.3f}-{hi:.3f} m/s"
+    )
+    print("  speed   step   time   torso   delta2  peak u  friction  min F_n")
+    for m in rep["members"]:
+        print(
+            f"  {m['speed']:.3f}  {m['step_length']:.3f}  {m['step_time']:.3f}  "
+            f"{m['torso']:.3f}  {m['delta2']:.3f}  {m['peak_torque']:6.1f}  "
+            f"{m['max_friction_ratio']:.3f}     {m['min_normal_force']:6.1f}"
+        )
+    sc = rep["scan"]
+    verdict = "all valid" if sc["all_valid"] else f"INVALID at {sc['invalid_paces']}"
+    print(
+        f"  dense scan ({sc['points']} points): {verdict}; F monotone: {sc['monotone']}; "
+        f"|F - pace| <= {sc['max_speed_minus_pace']:.2g} m/s; invariance <= "
+        f"{sc['max_invariance_error']:.1e}; friction <= {sc['max_friction_ratio']:.3f}; "
+        f"F_n >= {sc['min_normal_force']:.1f} N; peak u <= {sc['max_peak_torque']:.1f} N m"
+    )
+    if "figure" in rep:
+        print(f"  figure: {rep['figure']}")
+    return 0
 
 
 def _report(args) -> int:
-    gait = Gait.load(args.gait, model=args.model)
+    from ..results import strict_json
+    from . import load_gait
+    from .family import GaitFamily
+
+    if args.figure is not None:
+        out_file(args.figure, "--figure")
+    found = load_gait(args.gait, model=args.model)
+    if isinstance(found, GaitFamily):
+        return _report_family(found, args)
+    gait = found
     rep = gait.report()
     if args.json:
-        print(json.dumps(rep, indent=2))
+        print(strict_json(rep))
         return 0
     print(f"gait '{rep['name']}' (M = {rep['M']}, model '{args.model}')")
     print(f"  speed F(beta)     {rep['speed']:.6f} m/s")
@@ -42,23 +89,19 @@ def _export(args) -> int:
     """Reads the gait file only: no compiled library is needed (nor built)."""
     from ..embedded_reference import gait_to_text
 
-    path = Path(args.gait)
-    if path.suffix != ".json":
-        path = GAITS_DIR / f"{args.gait}.json"
-    if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in GAITS_DIR.glob("*.json")))
-        raise UnknownGaitError(f"unknown gait {args.gait!r}: committed gaits are {known}")
-    data = json.loads(path.read_text())
+    out = out_file(args.out) if args.out is not None else None
+    path = gait_path(args.gait)
+    data = read_gait_file(path)
     if data.get("kind") == "family":
         from .family import GaitFamily
 
         text = GaitFamily.from_file(path).table_text()
     else:
         text = gait_to_text(data["beta"])
-    if args.out is None:
+    if out is None:
         sys.stdout.write(text)
     else:
-        args.out.write_text(text)
+        out.write_text(text)
     return 0
 
 
@@ -75,6 +118,7 @@ def _optimize(args) -> int:
         )
         return 2
     status = 0
+    out_dir(args.out)
     args.out.mkdir(parents=True, exist_ok=True)
     for name in names:
         if name in FAMILIES:
@@ -112,24 +156,39 @@ def _optimize_family(target, out: Path) -> int:
 def _atlas(args) -> int:
     from .atlas import run_atlas
 
-    run_atlas(Gait.load(args.gait, model=args.model), args.out, n=args.n)
+    if args.n < 2:
+        raise InputError(
+            f"--n {args.n}: the grid needs at least 2 points per axis; give --n 2 or more"
+        )
+    gait = Gait.load(args.gait, model=args.model)
+    out_dir(args.out)
+    run_atlas(gait, args.out, n=args.n)
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rabbit.gait", description=__doc__)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS, help="tracebacks for errors"
+    )
+    parser = Parser(prog="python -m rabbit.gait", description=__doc__, parents=[common])
     sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("report", help="print the nominal gait and its margins")
+    rep = sub.add_parser("report", help="print the nominal gait and its margins", parents=[common])
     rep.add_argument("--gait", default="paper", help="committed gait name or JSON path")
     rep.add_argument("--model", default="rabbit")
     rep.add_argument("--json", action="store_true", help="machine-readable output")
+    rep.add_argument(
+        "--figure", type=Path, default=None, help="a gait family: write its figure (PNG) here"
+    )
     rep.set_defaults(run=_report)
-    opt = sub.add_parser("optimize", help="rerun the nominal gait optimization (IPOPT)")
+    opt = sub.add_parser(
+        "optimize", help="rerun the nominal gait optimization (IPOPT)", parents=[common]
+    )
     opt.add_argument("--gait", default="all", help="target name or 'all'")
     opt.add_argument("--out", type=Path, default=GAITS_DIR)
     opt.add_argument("--verbose", action="store_true")
     opt.set_defaults(run=_optimize)
-    atl = sub.add_parser("atlas", help="speed and validity over a grid of beta_c")
+    atl = sub.add_parser("atlas", help="speed and validity over a grid of beta_c", parents=[common])
     atl.add_argument("--gait", default="paper")
     atl.add_argument("--model", default="rabbit")
     atl.add_argument("--out", type=Path, required=True)
@@ -138,16 +197,13 @@ def main(argv: list[str] | None = None) -> int:
     exp = sub.add_parser(
         "export",
         help="the gait as text for C (examples/embedded_loop.c): M, then beta row by row",
+        parents=[common],
     )
     exp.add_argument("--gait", default="paper", help="committed gait name or JSON path")
     exp.add_argument("--out", type=Path, default=None, help="file (default: stdout)")
     exp.set_defaults(run=_export)
     args = parser.parse_args(argv)
-    try:
-        return args.run(args)
-    except UnknownGaitError as exc:
-        print(f"error: {exc.args[0]}", file=sys.stderr)
-        return 2
+    return run_cli(lambda: args.run(args), getattr(args, "debug", False))
 
 
 if __name__ == "__main__":

@@ -190,6 +190,13 @@ def plot(atlas: Atlas, path: Path) -> None:
     plt.close(fig)
 
 
+ATLAS_MEASURES = (
+    "valid cells of this grid connected to the nominal gait; rabbit.simulate reports the "
+    "range its knobs reach from the start gait (a family's pace, or the scenario's "
+    "torso_bounds/step_bounds), which can differ: see docs/results.md"
+)
+
+
 def run_atlas(gait: Gait, out: Path, n: int = 41) -> Atlas:
     """Sweep, write atlas.csv, atlas.png and atlas.json (reachable ranges) into out."""
     out.mkdir(parents=True, exist_ok=True)
@@ -208,6 +215,7 @@ def run_atlas(gait: Gait, out: Path, n: int = 41) -> Atlas:
         "nominal_beta_c": atlas.nominal.tolist(),
         "torso_only": atlas.torso_only(),
         "both": atlas.both(),
+        "measures": ATLAS_MEASURES,
         "grid": {
             "torso": [float(torso[0]), float(torso[-1]), n],
             "step_length": [float(step[0]), float(step[-1]), n],
@@ -221,5 +229,6 @@ def run_atlas(gait: Gait, out: Path, n: int = 41) -> Atlas:
         f"{t['border_low']} / {t['border_high']})"
     )
     print(f"both knobs:        {b['speed_min']:.3f}–{b['speed_max']:.3f} m/s")
+    print(f"({ATLAS_MEASURES})")
     print(f"wrote {out / 'atlas.csv'}, {out / 'atlas.png'}, {out / 'atlas.json'}")
     return atlas
