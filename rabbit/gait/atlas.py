@@ -8,7 +8,6 @@ nominal: along the torso axis alone (step frozen) and over both knobs.
 from __future__ import annotations
 
 import csv
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -221,7 +220,9 @@ def run_atlas(gait: Gait, out: Path, n: int = 41) -> Atlas:
             "step_length": [float(step[0]), float(step[-1]), n],
         },
     }
-    (out / "atlas.json").write_text(json.dumps(summary, indent=2) + "\n")
+    from ..results import write_json
+
+    write_json(summary, out / "atlas.json")
     t, b = summary["torso_only"], summary["both"]
     print(
         f"torso angle alone: {t['speed_min']:.3f}–{t['speed_max']:.3f} m/s "
