@@ -391,17 +391,22 @@ def discard(tmp: Path) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
-def write_all(res: RunResults, out: Path | str, extra: dict | None = None) -> dict:
-    """steps.csv, trajectory.npz, summary.json, columns.json into `out`, atomically (the
-    folder is replaced only when every file is written); returns the summary."""
-    out = Path(out)
-    tmp = stage(out)
+def staged_files(res: RunResults, out: Path | str, extra: dict | None = None):
+    """(staging folder, summary): the run's files written into a new folder beside `out`
+    (removed again if writing fails); commit() or commit_partial() it afterwards."""
+    tmp = stage(Path(out))
     try:
-        summary = write_files(res, tmp, extra)
+        return tmp, write_files(res, tmp, extra)
     except BaseException:
         discard(tmp)
         raise
-    commit(tmp, out)
+
+
+def write_all(res: RunResults, out: Path | str, extra: dict | None = None) -> dict:
+    """steps.csv, trajectory.npz, summary.json, columns.json into `out`, atomically (the
+    folder is replaced only when every file is written); returns the summary."""
+    tmp, summary = staged_files(res, out, extra)
+    commit(tmp, Path(out))
     return summary
 
 

@@ -49,13 +49,11 @@ from .results import (
     RunResults,
     commit,
     commit_partial,
-    discard,
     format_summary,
     partial_dir,
-    stage,
+    staged_files,
     summarize,
     write_all,  # noqa: F401 (public through rabbit.simulate)
-    write_files,
     write_json,
 )
 from .scenario import HighLevel, Scenario, ScenarioError, load_scenario, run_notes, run_warnings
@@ -514,12 +512,7 @@ def simulate(
         summary = summarize(res)
         summary.update(provenance)
         return summary
-    tmp = stage(out)
-    try:
-        summary = write_files(res, tmp, provenance)
-    except BaseException:
-        discard(tmp)
-        raise
+    tmp, summary = staged_files(res, out, provenance)
     try:
         if figures:
             _figures(tmp, say, animation, animation_steps)
@@ -538,12 +531,7 @@ def simulate(
 
 
 def _write_partial(res: RunResults, out: Path, extra: dict) -> Path:
-    tmp = stage(out)
-    try:
-        write_files(res, tmp, extra)
-    except BaseException:
-        discard(tmp)
-        raise
+    tmp, _ = staged_files(res, out, extra)
     return commit_partial(tmp, out)
 
 
