@@ -28,13 +28,13 @@ class SolveIvpBaseline:
         from rabbit.scenario import Scenario, load_scenario
 
         try:
-            from rabbit.simulate import _Controller, reachable_range
+            from rabbit.supervisor import Supervisor, reachable_range
         except ImportError as exc:  # the hook is private to rabbit.simulate
             raise RuntimeError(
-                f"bench/baseline.py reuses rabbit.simulate._Controller, which moved: {exc}"
+                f"bench/baseline.py reuses rabbit.supervisor.Supervisor, which moved: {exc}"
             ) from exc
         self._solve_ivp = solve_ivp
-        self._Controller = _Controller
+        self._Supervisor = Supervisor
         self.sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.gait = Gait.load(self.sc.gait)
         self.knobs = knob_map(self.gait, self.sc.high_level)
@@ -84,7 +84,7 @@ class SolveIvpBaseline:
                 np.asarray(self.u_io(self.q0, self.dq0, beta0, dbeta, gains)).ravel(),
             ]
         )
-        ctl = self._Controller(self.sc, self.knobs, self.dt, self.reachable, lambda msg: None)
+        ctl = self._Supervisor(self.sc, self.knobs, self.dt, self.reachable, lambda msg: None)
         cmd = SimpleNamespace(beta=beta0.copy(), dbeta=dbeta.copy(), tau_dist=tau.copy())
         every = ctl.every
         t, x, step, t_step_start = 0.0, x0, 0, 0.0

@@ -328,11 +328,11 @@ def profile(ctx, steps: int | None, wall: float, what: str) -> list[Row]:
 _PROFILED = {
     "HybridSimulator.run (the whole loop)": ("hybrid.py", "run"),
     "HybridSimulator._tick (C step + impact handling)": ("hybrid.py", "_tick"),
-    "hook: simulate's _Controller.__call__": ("simulate.py", "__call__"),
+    "hook: supervisor's Supervisor.__call__": ("supervisor.py", "__call__"),
     "high level: AdaptiveDeforming.update": ("high_level.py", "update"),
     "high level: validity bisection (AdaptiveDeforming.valid)": ("high_level.py", "valid"),
     "critic: CriticAgent.update": ("high_level.py", "update@critic"),
-    "per-step close (_Controller._close_step)": ("simulate.py", "_close_step"),
+    "per-step close (Supervisor._close_step)": ("supervisor.py", "_close_step"),
     "samples and step stats (_Recorder.add, _StepStats.add)": ("hybrid.py", "add"),
     "fall checks (HybridSimulator._check)": ("hybrid.py", "_check"),
 }
