@@ -4,10 +4,12 @@ solve_ivp (RK45 by default) integrates the FLBS closed loop dx/dt = f(x, beta(t)
 vector field evaluated by CasADi's interpreter (codegen's rabbit_control_m3_vector_field),
 one call per high-level period (10 ms) with an impact event on the swing-foot height
 (CasADi's rabbit_swing_foot). At an impact the CasADi impact map relabels the legs and u is
-re-initialized to CasADi's u_io, as the project does by default. The high level and the
-critic are the project's own Python (rabbit.simulate's hook, the same code as in the
-project's run) at the same rates: the high level every update period, the critic on every
-1 ms tick, fed from solve_ivp's samples on the tick grid. No fall monitoring.
+re-initialized to CasADi's u_io, as the project does by default. The high level is the
+paper's eq. 28-30 as a user would write it in Python: every update period (10 ms) one
+explicit Euler step of the torso knob, dk/dt = (dF/dk)^+ (-alpha1 e - alpha2 S_H), with F and
+dF/dk from CasADi's speed_char, beta moving linearly over the period. It does less than the
+project's high level (no demand shaping, no validity checks, no critic, no knob follower),
+so the ratio against the project is conservative. No fall monitoring.
 """
 
 from __future__ import annotations
@@ -27,18 +29,10 @@ class SolveIvpBaseline:
         from rabbit.knobs import knob_map
         from rabbit.scenario import Scenario, load_scenario
 
-        try:
-            from rabbit.supervisor import Supervisor, reachable_range
-        except ImportError as exc:  # the hook is private to rabbit.simulate
-            raise RuntimeError(
-                f"bench/baseline.py reuses rabbit.supervisor.Supervisor, which moved: {exc}"
-            ) from exc
         self._solve_ivp = solve_ivp
-        self._Supervisor = Supervisor
         self.sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.gait = Gait.load(self.sc.gait)
         self.knobs = knob_map(self.gait, self.sc.high_level)
-        self.reachable = reachable_range(self.knobs, self.sc.knobs, self.sc.high_level)
         if self.gait.M != 3:
             raise RuntimeError(f"the baseline is written for M = 3, gait has M = {self.gait.M}")
         ll = self.sc.low_level
@@ -51,6 +45,7 @@ class SolveIvpBaseline:
         self.foot = f["rabbit_swing_foot"]
         self.impact = f["rabbit_impact_map"]
         self.u_io = f["rabbit_control_m3_u_io"]
+        self.speed_char = f["rabbit_gait_m3_speed_char"]
         self.method = method
         self.tol = {"rtol": 1e-6, "atol": 1e-8, **tol}
         self.q0, self.dq0 = post_impact_orbit_state(self.gait.library, self.gait.beta)
@@ -84,30 +79,29 @@ class SolveIvpBaseline:
                 np.asarray(self.u_io(self.q0, self.dq0, beta0, dbeta, gains)).ravel(),
             ]
         )
-        ctl = self._Supervisor(self.sc, self.knobs, self.dt, self.reachable, lambda msg: None)
+        hp = self.sc.high_level
+        every = max(1, round(hp.update_period / self.dt))
+        period = every * self.dt
+        k_c = self.knobs.start().copy()
+        hl = {"integral": 0.0}
         cmd = SimpleNamespace(beta=beta0.copy(), dbeta=dbeta.copy(), tau_dist=tau.copy())
-        every = ctl.every
         t, x, step, t_step_start = 0.0, x0, 0, 0.0
         speeds, k = [], 0
 
+        def high_level(step_k):
+            """eq. 28-30 on the torso knob: the knobs and beta at the end of the period."""
+            F, jac, _ = (np.asarray(v, dtype=float) for v in self.speed_char(k_c, beta0))
+            F, J = float(F.ravel()[0]), jac.ravel()
+            e = F - self.sc.demand.of_step(step_k)
+            s_h = e + hp.alpha1 * hl["integral"]
+            hl["integral"] += e * period
+            if J[0] != 0.0:
+                k_c[0] += period * (-hp.alpha1 * e - hp.alpha2 * s_h) / J[0]
+            beta_next = np.asarray(self.speed_char(k_c, beta0)[2], dtype=float)
+            cmd.dbeta = (beta_next.reshape(cmd.beta.shape, order="F") - cmd.beta) / period
+
         def tick(t_k, x_k, beta_k, step_k, start_k):
-            out = vf(x_k, beta_k, dbeta, gains, tau, opts)
-            y, dy = np.asarray(out[1]).ravel(), np.asarray(out[2]).ravel()
-            foot_p, foot_v = (np.asarray(v).ravel() for v in self.foot(x_k[0:5], x_k[5:10]))
-            ctl(
-                SimpleNamespace(
-                    t=t_k,
-                    step=step_k,
-                    t_step_start=start_k,
-                    x=x_k,
-                    y=y,
-                    dy=dy,
-                    foot_p=foot_p,
-                    foot_v=foot_v,
-                    impact=False,
-                ),
-                cmd,
-            )
+            high_level(step_k)
 
         while step < n_steps:
             # the high level updates cmd.beta and cmd.dbeta at this tick
@@ -151,8 +145,6 @@ class SolveIvpBaseline:
                     break
             if step >= n_steps:
                 break
-            for sample in samples[:-1]:  # ticks inside the period: the critic only
-                tick(*sample)
             t, x = samples[-1][0], samples[-1][1]
             cmd.beta = seg["beta"] + dbeta * (t - seg["t0"])
             k += every

@@ -40,18 +40,29 @@ def run(ctx) -> list[Row]:
 
     # ------------------------------------------------------------------ one state
     c_samples, c_number, c_out = ctx.harness.forward_dynamics(s, ctx.repeats, ctx.target)
+    prepared = model.forward_dynamics_prepared()
+    prepared.q[:], prepared.dq[:], prepared.u[:], prepared.tau_dist[:] = q, dq, u, tau
+    cfun, call_args = raw._cfun, raw._call_args  # this thread's prebuilt call arguments
     variants = {
-        "ctypes call only (preallocated buffers, no copies)": lambda: raw._cfun(*raw._call_args),
+        "ctypes call only (prebuilt byref pointers, no argtypes, no copies)": lambda: cfun(
+            *call_args
+        ),
+        "Model.forward_dynamics_prepared() call (unchecked, inputs written in place)": lambda: (
+            prepared()
+        ),
+        "Model.forward_dynamics(q, dq, u, tau)": lambda: model.forward_dynamics(q, dq, u, tau),
+        "Model.forward_dynamics(q, dq, u)": lambda: model.forward_dynamics(q, dq, u),
         "raw NativeFunction lib['rabbit_forward_dynamics'](q, dq, u, tau)": lambda: raw(
             q, dq, u, tau
         ),
-        "Model.forward_dynamics(q, dq, u)": lambda: model.forward_dynamics(q, dq, u),
         "casadi.external on the same librabbit.so": lambda: external(q, dq, u, tau),
         "CasADi interpreted Function (codegen build_modules)": lambda: interp(q, dq, u, tau),
     }
     reference = {
         "raw": raw(q, dq, u, tau)[0],
-        "model": model.forward_dynamics(q, dq, u),
+        "model": model.forward_dynamics(q, dq, u, tau),
+        "model_no_tau": model.forward_dynamics(q, dq, u),
+        "prepared": prepared().copy(),
         "external": np.asarray(external(q, dq, u, tau)).ravel(),
         "interp": np.asarray(interp(q, dq, u, tau)).ravel(),
     }
@@ -81,6 +92,10 @@ def run(ctx) -> list[Row]:
     if pin is None:
         rows.append(na_row(SECTION, "Pinocchio aba (Python)", "pinocchio is not installed"))
     notes = {
+        "ctypes call only": "the floor of a ctypes call (the binding's own call arguments)",
+        "Model.forward_dynamics_prepared": "no copies, no checks; returns its own array",
+        "Model.forward_dynamics(q, dq, u": "fast path: shape and NaN/inf checked, new array",
+        "raw NativeFunction": "the generic checked binding",
         "casadi.external": "numpy in, DM out",
         "CasADi interpreted": "CasADi VM",
         "Pinocchio aba": "aba only; the maps to/from absolute angles are not timed",
@@ -88,11 +103,18 @@ def run(ctx) -> list[Row]:
     for r in rows:
         r.note = r.note or next((v for k, v in notes.items() if r.label.startswith(k)), "")
     set_ratios(rows, rows[0])
+    _pinocchio_ratios(rows)
     rows[0].extra["max_abs_diff_vs_c"] = errors
     ctx.cache["fd_c_seconds"] = rows[0].median
+    by_label = {r.label: r for r in rows}
     ctx.cache["fd_call_overhead"] = {
         "ctypes": rows[1].median - rows[0].median,
-        "native_function": rows[2].median - rows[0].median,
+        "native_function": by_label[
+            "raw NativeFunction lib['rabbit_forward_dynamics'](q, dq, u, tau)"
+        ].median
+        - rows[0].median,
+        "model_forward_dynamics": by_label["Model.forward_dynamics(q, dq, u, tau)"].median
+        - rows[0].median,
     }
 
     # ------------------------------------------------------------------ 10,000 states
@@ -111,7 +133,17 @@ def run(ctx) -> list[Row]:
     ext_map = external.map(N_BATCH)
     vm_map = interp.map(N_BATCH)
     Qt, DQt, Ut, TAUt = Q.T.copy(), DQ.T.copy(), U.T.copy(), TAU.T.copy()
+    out_batch = np.empty((N_BATCH, 5))
     batch_variants = {
+        "Model.forward_dynamics_batch(Q, DQ, U, TAU): generated map, chunks of 256": lambda: (
+            model.forward_dynamics_batch(Q, DQ, U, TAU)
+        ),
+        "Model.forward_dynamics_batch(Q, DQ, U, TAU, out=...)": lambda: (
+            model.forward_dynamics_batch(Q, DQ, U, TAU, out=out_batch)
+        ),
+        "Python loop over Model.forward_dynamics (fast path)": lambda: [
+            model.forward_dynamics(Q[k], DQ[k], U[k], TAU[k]) for k in range(N_BATCH)
+        ],
         "Python loop over the raw NativeFunction": python_loop,
         "casadi.external(...).map(10000): compiled C, loop in CasADi": lambda: ext_map(
             Qt, DQt, Ut, TAUt
@@ -120,6 +152,7 @@ def run(ctx) -> list[Row]:
     }
     checks = {
         "python_loop": python_loop().copy(),
+        "model_batch": model.forward_dynamics_batch(Q, DQ, U, TAU),
         "external_map": np.asarray(ext_map(Qt, DQt, Ut, TAUt)).T,
         "vm_map": np.asarray(vm_map(Qt, DQt, Ut, TAUt)).T,
     }
@@ -143,7 +176,7 @@ def run(ctx) -> list[Row]:
             "bare C loop over 10,000 states, harness",
             c_batch,
             number=1,
-            note="reference; no batched generated function exists",
+            note="reference (rabbit_forward_dynamics, QR); the batch kernel solves by LDL^T",
         )
     ]
     for label, (samples, _) in timed.items():
@@ -155,6 +188,7 @@ def run(ctx) -> list[Row]:
             na_row(BATCH, "Python loop over Pinocchio aba", "pinocchio is not installed")
         )
     set_ratios(batch_rows, batch_rows[0])
+    _pinocchio_ratios(batch_rows)
     ends = checks["python_loop"]
     batch_rows[0].extra["max_abs_diff_vs_c"] = {
         "c_first_last": float(
@@ -163,3 +197,19 @@ def run(ctx) -> list[Row]:
         **{k: float(np.max(np.abs(v - ends))) for k, v in checks.items()},
     }
     return rows + batch_rows
+
+
+def _pinocchio_ratios(rows: list[Row]) -> None:
+    """Each row's median over Pinocchio's aba in the same section and run (note and extra)."""
+    pin = next((r for r in rows if "Pinocchio aba" in r.label and r.median), None)
+    if pin is None:
+        return
+    for r in rows:
+        if r.median is not None and r is not pin:
+            ratio = r.median / pin.median
+            r.extra["ratio_to_pinocchio_aba"] = ratio
+            r.note = (
+                f"{r.note}; {ratio:.2f}x Pinocchio aba"
+                if r.note
+                else (f"{ratio:.2f}x Pinocchio aba")
+            )

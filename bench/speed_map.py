@@ -4,6 +4,11 @@ F(beta) and dF/dbeta (1 x 16) by AD come in one generated call (rabbit_gait_m<M>
 through the characterization map, F(beta(beta_c)) and dF/dbeta_c (1 x 2, the high level's
 eq. 30 Jacobian) come from rabbit_gait_m<M>_speed_char.
 
+Against the CasADi interpreter: the same Function (codegen's, evaluated by CasADi's virtual
+machine from Python) is timed interleaved with the compiled call from Python, and the ratio
+"interpreter / compiled, both from Python" of the same run is a row of its own (unit x), with
+the largest difference of F and dF between the two in its extra fields.
+
 The numerical alternative: simulate the closed loop (rabbit.hybrid, the FLBS low level in C,
 no high level) on the gait from a start 5 % faster than the orbit, one step at a time, until
 the per-step speed converges (|v_k - v_(k-1)| < 1e-6 m/s); the Jacobian by central
@@ -95,6 +100,20 @@ def run(ctx) -> list[Row]:
         "max_abs_diff_jac_casadi_vm": float(np.max(np.abs(np.asarray(i_J).ravel() - J.ravel()))),
     }
     set_ratios(rows, rows[0])
+    raw_label = f"raw rabbit_gait_m{M}_speed(beta) from Python (F and dF/dbeta)"
+    interp_label = f"CasADi interpreted rabbit_gait_m{M}_speed (F and dF/dbeta)"
+    rows.append(
+        interpreter_ratio_row(
+            SECTION,
+            f"F + dF/dbeta: CasADi interpreter / compiled rabbit_gait_m{M}_speed, both from Python",
+            timed[interp_label][0],
+            timed[raw_label][0],
+            {
+                "abs_diff_F": float(abs(float(i_F) - F[0])),
+                "max_abs_diff_jac": float(np.max(np.abs(np.asarray(i_J).ravel() - J.ravel()))),
+            },
+        )
+    )
 
     # ------------------------------------- through beta_c, and the simulation alternative
     cc_samples, cc_n, _ = ctx.harness.function(
@@ -120,6 +139,18 @@ def run(ctx) -> list[Row]:
     )
     rows_c = [crow] + [stats_row(SECTION_C, k, s, number=n) for k, (s, n) in timed.items()]
     compiled_py = rows_c[1]
+    ic_F, ic_J, _ = interp_char(bc, beta)
+    ratio_c = interpreter_ratio_row(
+        SECTION_C,
+        f"F + dF/dbeta_c: CasADi interpreter / compiled rabbit_gait_m{M}_speed_char, "
+        "both from Python",
+        timed[f"CasADi interpreted rabbit_gait_m{M}_speed_char"][0],
+        timed[f"raw rabbit_gait_m{M}_speed_char(beta_c, beta) from Python"][0],
+        {
+            "abs_diff_F": float(abs(float(ic_F) - Fc[0])),
+            "max_abs_diff_jac": float(np.max(np.abs(np.asarray(ic_J).ravel() - Jc.ravel()))),
+        },
+    )
 
     sim = HybridSimulator(M, HybridOptions(record_trajectory=False), library=lib)
     sim_repeats = 1 if ctx.quick else 3
@@ -166,5 +197,32 @@ def run(ctx) -> list[Row]:
             "start_perturbation": PERTURB,
         }
     )
-    rows_c += [row_F, row_FJ]
+    rows_c += [row_F, row_FJ, ratio_c]
     return rows + rows_c
+
+
+def interpreter_ratio_row(
+    section: str, label: str, interpreted: list[float], compiled: list[float], extra: dict
+) -> Row:
+    """Row of median(interpreter) / median(compiled), both timed from Python in the same run
+    (interleaved); min and max are the ratios of the per-repeat samples."""
+    ratios = [a / b for a, b in zip(interpreted, compiled, strict=True)]
+    row = Row(
+        section,
+        label,
+        "x",
+        float(np.median(interpreted) / np.median(compiled)),
+        min(ratios),
+        max(ratios),
+        repeats=len(ratios),
+        note=(
+            f"interpreter {np.median(interpreted) * 1e6:.1f} us vs compiled "
+            f"{np.median(compiled) * 1e6:.2f} us per call (same run, interleaved)"
+        ),
+    )
+    row.extra = {
+        "interpreter_median_s": float(np.median(interpreted)),
+        "compiled_median_s": float(np.median(compiled)),
+        **extra,
+    }
+    return row

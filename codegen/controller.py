@@ -290,6 +290,54 @@ def add_control_functions(mod: CModule, M: int, p: ModelParams) -> None:
             *[doc + " at t + dt" for _, _, doc in monitor_outs],
         ],
     )
+    _add_single_step(mod, M, vf_lean, monitor, monitor_outs)
+
+
+def _add_single_step(mod: CModule, M: int, vf: ca.Function, monitor, monitor_outs) -> None:
+    """rabbit_control_m<M>_step1: one RK4 step over dt (the closed loop's tick), the same
+    outputs as _step with n = 1, without the guarded substep loop (whose copies of the
+    accumulator cost about a fifth of a tick)."""
+    pre = f"rabbit_control_m{M}"
+    x = ca.MX.sym("x", N_STATE)
+    beta = ca.MX.sym("beta", 4, M + 1)
+    dbeta = ca.MX.sym("dbeta", 4, M + 1)
+    gains = ca.MX.sym("gains", N_GAINS)
+    tau = ca.MX.sym("tau_dist", 4)
+    opts = ca.MX.sym("opts", N_OPTS)
+    h = ca.MX.sym("dt")
+
+    def f(xs, t):
+        return vf(xs, beta + dbeta * t, dbeta, gains, tau, opts)
+
+    k1 = f(x, 0)
+    k2 = f(x + h / 2 * k1, h / 2)
+    k3 = f(x + h / 2 * k2, h / 2)
+    k4 = f(x + h * k3, h)
+    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    beta_next = beta + dbeta * h
+    mon = monitor(x_next, beta_next, dbeta, gains, tau, opts)
+    fn = ca.Function(
+        f"{pre}_step1",
+        [x, beta, dbeta, gains, tau, opts, h],
+        [x_next, beta_next, *mon],
+        ["x", "beta", "dbeta", "gains", "tau_dist", "opts", "dt"],
+        ["x_next", "beta_next", *[name for name, _, _ in monitor_outs]],
+    )
+    mod.add_function(
+        fn,
+        "One classical RK4 step of the closed loop over dt (4 evaluations), beta moving at "
+        "dbeta; then the monitor at the end state. Equal to _step with n = 1.",
+        [
+            X_DOC,
+            beta_doc(M) + " at the start of the call",
+            dbeta_doc(M),
+            GAINS_DOC,
+            TAU_DOC,
+            OPTS_DOC,
+            "duration of the step [s]",
+        ],
+        ["x at t + dt", "beta + dbeta dt", *[doc + " at t + dt" for _, _, doc in monitor_outs]],
+    )
 
 
 def build_control_module(p: ModelParams) -> CModule:

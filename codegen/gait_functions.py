@@ -8,7 +8,13 @@ import casadi as ca
 from . import characterization, vhc, zero_dynamics
 from .emit import CModule
 from .params import ModelParams
-from .zero_dynamics import LIMIT_DOCS, MARGIN_NAMES, MARGIN_NODES, SPEED_NODES
+from .zero_dynamics import (
+    LIMIT_DOCS,
+    MARGIN_NAMES,
+    MARGIN_NODES,
+    SPEED_CORE_OUTPUTS,
+    SPEED_GAUSS_NODES,
+)
 
 DEGREES = (3, 5)
 FAMILY_DEGREES = (5,)
@@ -24,56 +30,68 @@ def beta_doc(M: int) -> str:
 
 
 def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
+    """One degree's functions. Code that several of them need is one CasADi Function called
+    from the others' (MX) expression graphs, so it appears once in rabbit_gait.c:
+
+    * the model's impact map (codegen.model_calls, shared by both degrees): invariance map,
+      characterization map and the impact margins call it; dbeta/dbeta_c of speed_char is
+      the forward derivative of the same call (one copy for both degrees);
+    * the speed map (codegen.zero_dynamics.speed_core: F, dF/dbeta by reverse-mode AD and the
+      fixed point): rabbit_gait_m<M>_speed and _hzd return its outputs, and _speed_char calls
+      it at beta(beta_c) and applies the chain rule dF/dbeta_c = dF/dbeta . dbeta/dbeta_c
+      (no second derivative of the HZD).
+    """
     pre = f"rabbit_gait_m{M}"
     bdoc = beta_doc(M)
     nodes = zero_dynamics.node_functions(M, p)
 
-    q_minus = ca.SX.sym("q_minus", 5)
-    interior = ca.SX.sym("interior", 4, M - 2)
-    mod.add(
+    q_minus = ca.MX.sym("q_minus", 5)
+    interior = ca.MX.sym("interior", 4, M - 2)
+    f = ca.Function(
         f"{pre}_invariant",
+        [q_minus, interior],
+        [vhc.invariant_coefficients(q_minus, interior, p)],
+        ["q_minus", "interior"],
+        ["beta"],
+    )
+    mod.add_function(
+        f,
         "Impact-invariance map (corrected eq. 18-19): free data -> beta.",
         [
-            ("q_minus", q_minus, "pre-impact pose on the guard [rad]"),
-            ("interior", interior, f"interior columns beta_2..beta_{M - 1} (4x{M - 2}) [rad]"),
+            "pre-impact pose on the guard [rad]",
+            f"interior columns beta_2..beta_{M - 1} (4x{M - 2}) [rad]",
         ],
-        [("beta", vhc.invariant_coefficients(q_minus, interior, p), bdoc)],
+        [bdoc],
     )
 
-    beta_c = ca.SX.sym("beta_c", 2)
-    beta_nom_sx = ca.SX.sym("beta_nom", 4, M + 1)
-    char_sx = ca.Function(
-        f"{pre}_char_sx",
-        [beta_c, beta_nom_sx],
-        [characterization.characterize(beta_c, beta_nom_sx, p)],
-    )
-    mod.add(
+    bc = ca.MX.sym("beta_c", 2)
+    bnom = ca.MX.sym("beta_nom", 4, M + 1)
+    beta_of_c = characterization.characterize(bc, bnom, p)
+    f = ca.Function(
         f"{pre}_characterize",
+        [bc, bnom],
+        [beta_of_c, characterization.nominal_characterization(bnom, p)],
+        ["beta_c", "beta_nom"],
+        ["beta", "beta_c_nom"],
+    )
+    mod.add_function(
+        f,
         "Characterization map (torso angle at impact, step length) -> beta around beta_nom.",
-        [
-            ("beta_c", beta_c, "(torso angle at impact [rad], step length [m])"),
-            ("beta_nom", beta_nom_sx, "nominal gait, " + bdoc),
-        ],
-        [
-            ("beta", char_sx(beta_c, beta_nom_sx), bdoc),
-            (
-                "beta_c_nom",
-                characterization.nominal_characterization(beta_nom_sx, p),
-                "beta_c of the nominal gait itself",
-            ),
-        ],
+        ["(torso angle at impact [rad], step length [m])", "nominal gait, " + bdoc],
+        [bdoc, "beta_c of the nominal gait itself"],
     )
 
     if M in FAMILY_DEGREES:
         add_family_functions(mod, M, p)
 
+    core = zero_dynamics.speed_core(M, p, SPEED_GAUSS_NODES)
     beta = ca.MX.sym("beta", 4, M + 1)
-    hzd = zero_dynamics.hzd_quantities(beta, nodes, SPEED_NODES)
+    out = dict(zip(SPEED_CORE_OUTPUTS, core(beta)))
     outs = ["speed", "step_time", "step_length", "delta2", "zeta_minus", "W_minus"]
-    f = ca.Function(f"{pre}_hzd", [beta], [hzd[k] for k in outs], ["beta"], outs)
+    f = ca.Function(f"{pre}_hzd", [beta], [out[k] for k in outs], ["beta"], outs)
     mod.add_function(
         f,
-        f"Fixed point of the HZD ({SPEED_NODES}-interval Chebyshev quadrature).",
+        f"Fixed point of the HZD ({SPEED_GAUSS_NODES}-node mapped Gauss-Legendre quadrature).",
         [bdoc],
         [
             "average speed F(beta) [m/s]",
@@ -84,31 +102,35 @@ def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
             "W(theta-) [(kg m^2/s)^2]",
         ],
     )
-    speed = hzd["speed"]
-    f = ca.Function(
-        f"{pre}_speed", [beta], [speed, ca.jacobian(speed, beta)], ["beta"], ["speed", "jac"]
-    )
+    f = ca.Function(f"{pre}_speed", [beta], [out["speed"], out["jac"]], ["beta"], ["speed", "jac"])
     mod.add_function(
         f,
-        "Speed map F(beta) and its Jacobian by AD.",
+        f"Speed map F(beta) and its Jacobian by reverse-mode AD ({SPEED_GAUSS_NODES}-node "
+        "mapped Gauss-Legendre quadrature).",
         [bdoc],
         ["F(beta) [m/s]", f"dF/dbeta (1x{4 * (M + 1)}, flat column-major beta) [m/s/rad]"],
     )
 
-    bc = ca.MX.sym("beta_c", 2)
-    bnom = ca.MX.sym("beta_nom", 4, M + 1)
-    beta_of_c = char_sx(bc, bnom)
-    speed_c = zero_dynamics.hzd_quantities(beta_of_c, nodes, SPEED_NODES)["speed"]
+    # dbeta/dbeta_c (4(M+1) x 2), one forward direction at a time: both directions (and both
+    # degrees) then call the same first-order forward derivative of the impact map.
+    dbeta_dc = ca.horzcat(
+        *[
+            ca.jtimes(ca.vec(beta_of_c), bc, ca.DM([1.0 * (i == k) for i in range(2)]))
+            for k in range(2)
+        ]
+    )
+    speed_c = dict(zip(SPEED_CORE_OUTPUTS, core(beta_of_c)))
     f = ca.Function(
         f"{pre}_speed_char",
         [bc, bnom],
-        [speed_c, ca.jacobian(speed_c, bc), beta_of_c],
+        [speed_c["speed"], speed_c["jac"] @ dbeta_dc, beta_of_c],
         ["beta_c", "beta_nom"],
         ["speed", "jac", "beta"],
     )
     mod.add_function(
         f,
-        "F(beta(beta_c)) and dF/dbeta_c through the characterization map (eq. 30).",
+        "F(beta(beta_c)) and dF/dbeta_c = dF/dbeta . dbeta/dbeta_c through the "
+        "characterization map (eq. 30).",
         ["(torso angle at impact [rad], step length [m])", "nominal gait, " + bdoc],
         ["F [m/s]", "dF/dbeta_c (1x2) [m/s/rad, 1/s]", bdoc],
     )
@@ -189,6 +211,17 @@ def add_family_functions(mod: CModule, M: int, p: ModelParams) -> None:
                 "column-major beta)",
             ),
         ],
+    )
+    mod.add(
+        f"{pre}_family_beta",
+        "Gait-family map without its Jacobian (the per-tick call of the closed loop): a point "
+        "of the interpolated chart, deformed by (torso, step) offsets -> impact-invariant beta.",
+        [
+            ("chart", chart, chart_doc),
+            ("offsets", offsets, "(torso angle offset [rad], step length offset [m])"),
+            ("knees", knees, "knee bend signs (stance, swing) of the family, +-1"),
+        ],
+        [("beta", beta, bdoc)],
     )
     b = ca.SX.sym("beta", 4, M + 1)
     c, k = characterization.chart_of(b, p)

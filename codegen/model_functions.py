@@ -16,6 +16,85 @@ DQ_DOC = "angular velocities dq1..dq5 [rad/s]"
 U_DOC = "joint torques u1..u4 [N m] (stance knee, stance hip, swing hip, swing knee)"
 
 
+# Chunk sizes of the batched forward dynamics (rabbit_forward_dynamics_batch<K>). The
+# runtime covers N states with chunks of the largest size, then of the smaller, then single
+# calls; 256 keeps the Python cost per chunk (one ctypes call) below 1 % of the C.
+BATCH_CHUNKS = (256, 16)
+
+
+def ldl_solve(D, b):
+    """x = D^-1 b by D = L diag(d) L^T, for symmetric positive definite D (no pivoting).
+
+    For the 5x5 mass matrix it needs 946 operations where ca.solve's symbolic QR needs
+    1206 (about 0.21 against 0.29 us per state in C); the two agree to rounding.
+    """
+    n = D.shape[0]
+    L = [[None] * n for _ in range(n)]
+    d = [None] * n
+    for j in range(n):
+        s = D[j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k] * d[k]
+        d[j] = s
+        for i in range(j + 1, n):
+            s = D[i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k] * d[k]
+            L[i][j] = s / d[j]
+    y = [None] * n
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s = s - L[i][k] * y[k]
+        y[i] = s
+    x = [None] * n
+    for i in reversed(range(n)):
+        s = y[i] / d[i]
+        for k in range(i + 1, n):
+            s = s - L[k][i] * x[k]
+        x[i] = s
+    return ca.vertcat(*x)
+
+
+def _batch_kernel(p: ModelParams) -> ca.Function:
+    """ddq of one state for the batch: the dynamics of rabbit_forward_dynamics, LDL^T solve."""
+    q, dq = ca.SX.sym("q", 5), ca.SX.sym("dq", 5)
+    u, tau = ca.SX.sym("u", 4), ca.SX.sym("tau_dist", 4)
+    rhs = ca.DM(dynamics.input_matrix()) @ (u + tau) - dynamics.bias(q, dq, p)
+    ddq = ldl_solve(dynamics.mass_matrix(q, p), rhs)
+    return ca.Function(
+        "rabbit_forward_dynamics_ldl",
+        [q, dq, u, tau],
+        [ddq],
+        ["q", "dq", "u", "tau_dist"],
+        ["ddq"],
+        {"cse": True},
+    )
+
+
+def _add_forward_dynamics_batch(mod: CModule, kernel: ca.Function, chunk: int) -> None:
+    """The kernel over `chunk` states: one serial CasADi map, i.e. one C loop."""
+    mapped = kernel.map(chunk, "serial")
+    names = ("Q", "DQ", "U", "TAU")
+    sym = [ca.MX.sym(n, kernel.size1_in(i), chunk) for i, n in enumerate(names)]
+    f = ca.Function(f"rabbit_forward_dynamics_batch{chunk}", sym, [mapped(*sym)], names, ["DDQ"])
+    col = f"column k is state k: the memory of a row-major ({chunk}, 5) array"
+    mod.add_function(
+        f,
+        f"rabbit_forward_dynamics on {chunk} states: column k of DDQ is the ddq of "
+        "(Q[:, k], DQ[:, k], U[:, k], TAU[:, k]), solved by LDL^T (D is symmetric positive "
+        "definite) where rabbit_forward_dynamics uses QR: equal to rounding (about 1e-14 "
+        "relative), 20 % fewer operations.",
+        [
+            f"q of {chunk} states [rad]; {col}",
+            f"dq of {chunk} states [rad/s]; {col}",
+            f"u of {chunk} states [N m]; column k is state k",
+            f"tau_dist of {chunk} states [N m]; column k is state k (a null arg[3]: zero)",
+        ],
+        [f"ddq of {chunk} states [rad/s^2]; {col}"],
+    )
+
+
 def build_model_module(p: ModelParams) -> CModule:
     q = ca.SX.sym("q", 5)
     dq = ca.SX.sym("dq", 5)
@@ -63,6 +142,9 @@ def build_model_module(p: ModelParams) -> CModule:
         ],
         [("ddq", dynamics.forward_dynamics(q, dq, u, tau, p), "angular accelerations [rad/s^2]")],
     )
+    kernel = _batch_kernel(p)
+    for chunk in BATCH_CHUNKS:
+        _add_forward_dynamics_batch(mod, kernel, chunk)
     mod.add(
         "rabbit_stance_force",
         "Stance-foot ground reaction M (p_com'' + (0, g)).",

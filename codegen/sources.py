@@ -10,6 +10,10 @@ import hashlib
 from pathlib import Path
 
 CODEGEN_DIR = Path(__file__).resolve().parent
+CORE_DIR = CODEGEN_DIR / "core"
+CORE_FILES = ("rabbit_walk.c", "rabbit_walk.h")
+"""The hand-written C core (the closed loop), copied verbatim into generated/ beside the
+generated kernels and hashed here like a generator module."""
 
 GENERATOR_MODULES = (
     "bezier",
@@ -38,4 +42,6 @@ def codegen_sources_hash() -> str:
     for name in sorted(GENERATOR_MODULES):
         path = CODEGEN_DIR / f"{name}.py"
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    for name in CORE_FILES:
+        h.update(b"core/" + name.encode() + b"\0" + (CORE_DIR / name).read_bytes() + b"\0")
     return h.hexdigest()

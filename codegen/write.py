@@ -12,7 +12,10 @@ import casadi as ca
 
 from .controller import N_GAINS, N_OPTS, N_STATE, N_SUBSTEPS_MAX
 from .emit import CModule
+from .gait_functions import FAMILY_DEGREES
 from .params import ModelParams, codegen_sources_hash
+from .sources import CORE_DIR, CORE_FILES
+from .zero_dynamics import REASONS, WARNING_BITS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -57,6 +60,8 @@ def render(modules: list[CModule], p: ModelParams) -> dict[str, str]:
         for e in mod.functions:
             functions[e.name] = e.manifest_entry(f"{mod.name}.c")
     texts[f"{UMBRELLA}.h"] = _umbrella_header(modules, p, codegen_hash)
+    for name in CORE_FILES:
+        texts[name] = (CORE_DIR / name).read_text(encoding="utf-8")
     texts["Makefile"] = _makefile(modules, p, codegen_hash)
     texts["CMakeLists.txt"] = _cmakelists(modules, p, codegen_hash)
     manifest = {
@@ -99,7 +104,7 @@ _API_DOC = """\
  * linked -Wl,-Bsymbolic). CMakeLists.txt builds the same two libraries. The code is plain
  * C99 with no dependency but libm; it needs no CasADi headers.
  *
- * CONVENTIONS (SPEC section 3; fixed)
+ * CONVENTIONS (fixed)
  *   World: x forward, y up; the stance foot is the origin during a step.
  *   q = (q1..q5) are ABSOLUTE link angles [rad], in this order: stance tibia, stance
  *   femur, torso, swing femur, swing tibia. Each is the angle of the vector from the
@@ -141,7 +146,7 @@ _API_DOC = """\
  *
  * DATA LAYOUTS
  *   x [14]    closed-loop state (q1..q5, dq1..dq5, u1..u4): the torque u is a state of
- *             the dynamic FLBS controller (SPEC section 6).
+ *             the dynamic FLBS controller (docs/control.md).
  *   beta      Bezier coefficients of a gait of degree M (M = {degrees}): 4 x (M+1),
  *             column-major, beta[4k + i] = coefficient k of output i, outputs q2..q5
  *             (i = 0..3). theta+ = beta[4M + 3], theta- = beta[3]. A gait from
@@ -159,7 +164,7 @@ _API_DOC = """\
  *             +-u_max; <= 0 for none (the controller does not know it).
  *   tau_dist[4] joint disturbance torques [N m] added to u in the plant (zero normally).
  *
- * HOW TO WALK (what rabbit/hybrid.py does; examples/walker.c is the same in C)
+ * HOW TO WALK (rabbit_walk.h does all of it, high level and critic included; the steps)
  *   1. Gait: beta (4 x (M+1)) from a file, or beta = rabbit_gait_m<M>_speed_char(beta_c,
  *      beta_nom).beta, which also gives the speed map F and dF/dbeta_c.
  *   2. Start on the periodic orbit: q+ = (theta+, beta_0) (beta_0 = column 0), Phi' =
@@ -175,7 +180,7 @@ _API_DOC = """\
  *      start of the tick; the step is a smooth function of its dt), integrate to s, and
  *      if foot_p[0] > 0 apply rabbit_impact_map(q-, dq-) -> (q+, dq+, impulse, liftoff).
  *      Re-initialize u = u_io(q+, dq+, beta, ...) (recommended: keeping u makes S_L jump,
- *      SPEC section 9). A new gait may start here; then integrate the rest of the tick.
+ *      docs/control.md). A new gait may start here; then integrate the rest of the tick.
  *   5. Falls: stop when the hip height, dtheta/dt = dq[0], the normal force grf[1] or the
  *      swing-foot height go out of range, or when no impact comes.
  *   Cost per call and the measured times: docs/embedding.md."""
@@ -234,6 +239,17 @@ def _umbrella_header(modules: list[CModule], p: ModelParams, codegen_hash: str) 
         "#define RABBIT_DEGREES {" + ", ".join(map(str, degrees)) + "}",
         *[f"#define RABBIT_HAS_M{M} 1" for M in degrees],
         f"#define RABBIT_M_MAX {max(degrees)}",
+        "/* Degrees with a generated gait family map rabbit_gait_m<M>_family. */",
+        *[f"#define RABBIT_HAS_FAMILY_M{M} 1" for M in FAMILY_DEGREES if M in degrees],
+        "",
+        "/* Validity verdict of rabbit_gait_m<M>_margins: bit k of `violations` is set when",
+        " * reason k fails; a gait is valid when no failure bit is set (warnings allowed). */",
+        *[
+            f"#define RABBIT_MARGIN_{name.upper()} (1 << {k}) /* {text} */"
+            for k, (name, text) in enumerate(REASONS)
+        ],
+        f"#define RABBIT_MARGIN_WARNING_BITS {WARNING_BITS}",
+        f"#define RABBIT_MARGIN_FAILURE_BITS {((1 << len(REASONS)) - 1) & ~WARNING_BITS}",
         "",
         "/* Work sizes that serve every generated function (maxima of the F_SZ_* macros). */",
         *[
@@ -254,7 +270,7 @@ def _umbrella_header(modules: list[CModule], p: ModelParams, codegen_hash: str) 
 
 
 def _sources(modules: list[CModule]) -> list[str]:
-    return [f"{mod.name}.c" for mod in modules]
+    return [f"{mod.name}.c" for mod in modules] + [n for n in CORE_FILES if n.endswith(".c")]
 
 
 def _makefile(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:

@@ -8,24 +8,49 @@ dxi2/dt = kappa2(theta) = -1^T G(Phi(theta)), so with zeta = xi2^2 / 2:
     zeta- = W(theta-) / (1 - delta^2)                    (fixed point of the Poincare map)
     T_I = int_{theta+}^{theta-} I(theta) / xi2(theta) dtheta,   F(beta) = step length / T_I
 
-All integrals use the Chebyshev-Lobatto quadrature of codegen.quadrature on sigma, so F,
-the margins and their Jacobians are plain CasADi expressions that emit as C.
+The speed map (speed_core: F, dF/dbeta and the fixed point, behind rabbit_gait_m<M>_speed,
+_hzd and _speed_char) uses the sausage-mapped Gauss-Legendre rule of codegen.quadrature on
+SPEED_GAUSS_NODES nodes (see that module for the accuracy/cost measurements), in a form built
+for cost: on the manifold 1^T D(q) v = sum_l v_l (d_l + sum_{k != l} c_kl cos(q_k - q_l)) and
+-1^T G(q) = -sum_k g_k cos(q_k) with constants (c, d, g) read off the model (chain_constants,
+checked against the model's D and G), and delta from the conservation of the angular
+momentum about the impact point (the first five rows of the impact equations, no linear
+solve). dF/dbeta is CasADi's reverse-mode AD of that one SX expression.
+
+The margins and the orbit profile (hzd_quantities, orbit_profile, margins) keep the
+Chebyshev-Lobatto rule on MARGIN_NODES + 1 nodes, where the checks need a dense grid with
+the endpoints; the gait optimizer keeps SPEED_NODES Chebyshev intervals for its collocation.
+All of it is plain CasADi expressions that emit as C.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
+from math import comb
 
 import casadi as ca
 import numpy as np
 
-from . import dynamics, vhc
+from . import dynamics, impact, kinematics, vhc
 from .model_calls import model_calls
 from .params import ModelParams
-from .quadrature import integration_matrix, lobatto_nodes
+from .quadrature import SAUSAGE_DEGREE, integration_matrix, lobatto_nodes, mapped_gauss
 
 SPEED_NODES = 32
+"""Chebyshev intervals of hzd_quantities' default (the gait optimizer's collocation grid)."""
+SPEED_GAUSS_NODES = 22
+"""Nodes of the sausage-mapped Gauss-Legendre rule of the emitted speed map (speed_core)."""
 MARGIN_NODES = 64
+SPEED_CORE_OUTPUTS = (
+    "speed",
+    "jac",
+    "step_time",
+    "step_length",
+    "delta2",
+    "zeta_minus",
+    "W_minus",
+)
 
 MARGIN_NAMES = (
     "delta2",
@@ -132,6 +157,9 @@ def node_functions(M: int, p: ModelParams) -> NodeFunctions:
     orbit = ca.Function("orbit_node", [s, beta, zeta], [theta_dot, foot_y, grf[0], grf[1], torque])
 
     # Impact at the end of the step, per unit dtheta- (delta does not depend on its size).
+    # An MX graph: the model's impact map stays one shared call (one copy in the C).
+    beta = ca.MX.sym("beta", 4, M + 1)
+    theta_plus, theta_minus = vhc.phase_limits(beta)
     q_minus, dphi_minus, _ = vhc.manifold(theta_minus, beta)
     q_plus, dq_plus, impulse, liftoff = calls.impact(q_minus, dphi_minus)
     xi_minus = ones @ calls.mass_matrix(q_minus) @ dphi_minus
@@ -152,6 +180,195 @@ def node_functions(M: int, p: ModelParams) -> NodeFunctions:
         [delta**2, foot, impulse, liftoff, foot_v[1], inv_err, xi_minus],
     )
     return NodeFunctions(zd, orbit, impact_fn)
+
+
+# ---------------------------------------------------------------- the speed map (emitted)
+
+
+@cache
+def chain_constants(p: ModelParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(c (5x5), d (5), g (5)) with, for any q and v,
+
+        1^T D(q) v = sum_l v_l (d_l + sum_{k != l} c_kl cos(q_k - q_l)),
+        -1^T G(q) = -sum_k g_k cos(q_k).
+
+    Every link COM is r_i = sum_k a_ik e(q_k), e(a) = (-cos a, sin a) (codegen.kinematics), so
+    D_kl = c_kl cos(q_k - q_l) (+ I_k on the diagonal, + the reflected rotor inertia, whose
+    columns sum to zero) with c = A^T diag(m) A, and G_k = g_0 (m^T A)_k cos(q_k). A is read
+    off the kinematics (d r_i,y / d q_k at q = 0); the identities are checked against the
+    model's D and G at random poses, so a model they do not hold for fails at generation.
+    """
+    q = ca.SX.sym("q", 5)
+    com_y = ca.vertcat(*[com[1] for com in kinematics.link_coms(q, p)])
+    A = np.array(ca.Function("a", [q], [ca.jacobian(com_y, q)])(np.zeros(5)))
+    m = np.array(kinematics.link_masses(p))
+    c = A.T @ np.diag(m) @ A
+    d = np.diag(c) + np.array(kinematics.link_inertias(p))
+    g = p.gravity * (m @ A)
+    calls = model_calls(p)
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        qq, v = rng.uniform(-np.pi, np.pi, 5), rng.uniform(-2.0, 2.0, 5)
+        cosd = np.cos(qq[:, None] - qq[None, :])
+        fast = v @ (d + (c * cosd).sum(axis=0) - np.diag(c))
+        ref = float(np.ones(5) @ np.array(calls.mass_matrix(qq)) @ v)
+        g_ref = -float(np.sum(np.array(calls.gravity(qq))))
+        g_fast = -float(g @ np.cos(qq))
+        if abs(fast - ref) > 1e-12 * max(1.0, abs(ref)) or abs(g_fast - g_ref) > 1e-12 * max(
+            1.0, abs(g_ref)
+        ):
+            raise AssertionError("chain_constants do not reproduce 1^T D v and 1^T G")
+    return c, d, g
+
+
+def _momentum_and_gravity(q: list, v: list, p: ModelParams, rate=1):
+    """(I = 1^T D(q) (1, rate v_2..5), kappa2 = -1^T G(q)) by chain_constants (q, v: lists of
+    5 SX, v[0] = 1 is not used; rate multiplies the sum once instead of each v_l)."""
+    c, d, g = chain_constants(p)
+    cs = [ca.cos(x) for x in q]
+    sn = [ca.sin(x) for x in q]
+    col = [float(d[l]) for l in range(5)]
+    for k in range(5):
+        for l in range(k + 1, 5):
+            if c[k, l] != 0.0:
+                term = float(c[k, l]) * (cs[k] * cs[l] + sn[k] * sn[l])
+                col[k] = col[k] + term
+                col[l] = col[l] + term
+    moving = 0
+    for l in range(1, 5):
+        moving = moving + v[l] * col[l]
+    inertia = col[0] + rate * moving
+    kappa2 = 0
+    for k in range(5):
+        kappa2 = kappa2 - float(g[k]) * cs[k]
+    return inertia, kappa2
+
+
+@cache
+def _xi_plus_function(p: ModelParams) -> ca.Function:
+    """(q-, dq-) -> 1^T D(q+) dq+: the angular momentum about the new stance foot after impact.
+
+    The impulse acts on the swing foot only, so the first five rows of the impact equations
+    (codegen.impact: D_e dq_e+ - E^T F = D_e dq_e-, E = [0 I_2]) conserve the momenta of the
+    five angles about the swing foot: 1^T D(q+) dq+ = 1^T D_e[:5, :] (dq-, J_sw dq-) (the
+    relabeling maps the robot pinned at the swing foot onto the model, and 1^T R = 1^T).
+    """
+    q = ca.SX.sym("q", 5)
+    dq = ca.SX.sym("dq", 5)
+    De = impact.extended_mass_matrix(q, p)
+    J = ca.jacobian(kinematics.swing_foot(q, p), q)
+    xi = ca.DM.ones(1, 5) @ De[:5, :] @ ca.vertcat(dq, J @ dq)
+    return ca.Function("xi_plus", [q, dq], [xi])
+
+
+def bernstein_matrices(M: int, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((M+1) x n, (M+1) x n): Bernstein basis of degree M and its d/ds at the nodes sigma."""
+    sigma = np.asarray(sigma, dtype=float)
+
+    def basis(n: int) -> np.ndarray:
+        return np.array([comb(n, k) * sigma**k * (1 - sigma) ** (n - k) for k in range(n + 1)])
+
+    lower = basis(M - 1)
+    d = np.zeros((M + 1, sigma.size))
+    d[1:] += M * lower
+    d[:-1] -= M * lower
+    return basis(M), d
+
+
+def _dot(constants, terms):
+    out = 0
+    for c, t in zip(constants, terms, strict=True):
+        out = out + float(c) * t
+    return out
+
+
+def _bezier_on_symmetric_nodes(beta, sigma: np.ndarray) -> tuple[list, list]:
+    """(h(sigma_j), dh/ds(sigma_j)) for nodes with sigma_{n-1-j} = 1 - sigma_j, as lists of
+    4x1 SX: b_k(1 - s) = b_{M-k}(s) and b_k'(1 - s) = -b_{M-k}'(s), so with
+    u_k = beta_k + beta_{M-k}, w_k = beta_k - beta_{M-k} each pair of nodes shares its products:
+    h(s), h(1 - s) = (E +- O)/2, E = sum u_k (b_k + b_{M-k}), O = sum w_k (b_k - b_{M-k})."""
+    M = beta.shape[1] - 1
+    n = sigma.size
+    B, dB = bernstein_matrices(M, sigma)
+    pairs = [k for k in range(M + 1) if k < M - k]
+    middle = M // 2 if M % 2 == 0 else None
+    u = {k: beta[:, k] + beta[:, M - k] for k in pairs}
+    w = {k: beta[:, k] - beta[:, M - k] for k in pairs}
+    H, dH = [None] * n, [None] * n
+    for j in range(n // 2):
+        even = _dot([(B[k, j] + B[M - k, j]) / 2 for k in pairs], [u[k] for k in pairs])
+        odd = _dot([(B[k, j] - B[M - k, j]) / 2 for k in pairs], [w[k] for k in pairs])
+        d_even = _dot([(dB[k, j] - dB[M - k, j]) / 2 for k in pairs], [w[k] for k in pairs])
+        d_odd = _dot([(dB[k, j] + dB[M - k, j]) / 2 for k in pairs], [u[k] for k in pairs])
+        if middle is not None:
+            even = even + float(B[middle, j]) * beta[:, middle]
+            d_odd = d_odd + float(dB[middle, j]) * beta[:, middle]
+        H[j], H[n - 1 - j] = even + odd, even - odd
+        dH[j], dH[n - 1 - j] = d_even + d_odd, d_even - d_odd
+    return H, dH
+
+
+@cache
+def speed_core(
+    M: int, p: ModelParams, n: int = SPEED_GAUSS_NODES, degree: int = SAUSAGE_DEGREE
+) -> ca.Function:
+    """SX Function beta -> SPEED_CORE_OUTPUTS: F, dF/dbeta (1 x 4(M+1), flat column-major beta,
+    reverse-mode AD), T_I, step length, delta^2, zeta-, W(theta-), on the n-node
+    sausage-mapped Gauss-Legendre rule (degree 1: plain Gauss-Legendre)."""
+    if n % 2:
+        raise ValueError(f"speed_core pairs the symmetric nodes: n must be even, got {n}")
+    sigma, weights, S = mapped_gauss(n, degree)
+    beta = ca.SX.sym("beta", 4, M + 1)
+    theta_plus, theta_minus = vhc.phase_limits(beta)
+    span = vhc.phase_span(theta_plus, theta_minus)
+    H, dH = _bezier_on_symmetric_nodes(beta, sigma)
+    rate = 1 / span  # dsigma/dtheta
+    inertia, work = [], []
+    for j in range(n):
+        theta = theta_plus + float(sigma[j]) * (theta_minus - theta_plus)
+        q = [theta] + [H[j][i] for i in range(4)]
+        v = [1] + [dH[j][i] for i in range(4)]
+        I_j, kappa2_j = _momentum_and_gravity(q, v, p, rate)
+        inertia.append(I_j)
+        work.append(I_j * kappa2_j)
+    half = n // 2
+    # W at the nodes with the symmetric cumulative matrix: for sigma_j' = 1 - sigma_j,
+    # W(sigma_j') = W(1) - (reflected integral), so each pair costs n, not 2n, products.
+    plus = [work[i] + work[n - 1 - i] for i in range(half)]
+    minus = [work[i] - work[n - 1 - i] for i in range(half)]
+    W_minus = span * _dot(weights[:half], plus)
+    W = [None] * n
+    for j in range(half):
+        a = _dot((S[j, :half] + S[j, ::-1][:half]) / 2, plus)
+        b = _dot((S[j, :half] - S[j, ::-1][:half]) / 2, minus)
+        W[j] = span * (a + b)
+        W[n - 1 - j] = W_minus - span * (a - b)
+
+    # pre-impact state per unit dtheta: sigma = 1, q- = (theta-, beta_M),
+    # dh/ds = M (beta_M - beta_M-1)
+    q_minus = ca.vertcat(theta_minus, beta[:, M])
+    dh_minus = M * (beta[:, M] - beta[:, M - 1])
+    dphi_minus = ca.vertcat(1, dh_minus * rate)
+    xi_minus, _ = _momentum_and_gravity(
+        [q_minus[i] for i in range(5)], [1] + [dh_minus[i] for i in range(4)], p, rate
+    )
+    delta2 = (_xi_plus_function(p)(q_minus, dphi_minus) / xi_minus) ** 2
+    step_length = kinematics.swing_foot(q_minus, p)[0]
+    zeta_minus = W_minus / ca.fmax(1 - delta2, 1e-9)
+    dt = [inertia[j] / ca.sqrt(2 * ca.fmax(delta2 * zeta_minus + W[j], 1e-12)) for j in range(n)]
+    step_time = span * _dot(weights[:half], [dt[j] + dt[n - 1 - j] for j in range(half)])
+    speed = step_length / ca.fmax(step_time, 1e-9)
+    return ca.Function(
+        f"rabbit_speed_core_m{M}",
+        [beta],
+        [speed, ca.jacobian(speed, beta), step_time, step_length, delta2, zeta_minus, W_minus],
+        ["beta"],
+        list(SPEED_CORE_OUTPUTS),
+        {"cse": True},
+    )
+
+
+# ---------------------------------------------------------------- margins and orbit profile
 
 
 def _map_nodes(fn: ca.Function, N: int, *args):

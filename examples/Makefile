@@ -4,11 +4,11 @@
 #   make RABBIT=DIR           the generated code elsewhere (a copy of generated/)
 #   make CFLAGS='-O2 -g'      other flags (passed on to the library build too)
 #
-#   build/embedded_loop GAIT_FILE [--steps N] [--target V]   closed-loop walking, one line a step
-#   build/two_walkers GAIT_A V_A GAIT_B V_B [STEPS]         two controllers interleaved == alone
-#   build/timing GAIT_FILE [STEPS [TARGET]]                 time per control tick and per call
+#   build/walker RUN_FILE               the closed loop of a scenario, one line a step
+#   build/two_walkers RUN_A RUN_B       two walkers interleaved == each alone
+#   build/timing RUN_FILE [REPEATS]     time per control tick, real-time factor
 #
-# GAIT_FILE: python -m rabbit.gait export --gait paper > paper.txt
+# RUN_FILE: python -m rabbit.simulate --scenario paper-step --out DIR --export-c step.run
 
 CC ?= cc
 CFLAGS ?= -O2 -std=c99 -Wall -Wextra -pedantic
@@ -16,7 +16,7 @@ RABBIT ?= ../generated
 LIBRABBIT ?= $(RABBIT)/build/librabbit.a
 BIN ?= build
 
-PROGRAMS := embedded_loop two_walkers timing
+PROGRAMS := walker two_walkers timing
 
 .PHONY: all lib clean FORCE
 
@@ -28,14 +28,11 @@ $(LIBRABBIT): FORCE
 $(BIN):
 	mkdir -p $(BIN)
 
-$(BIN)/walker.o: walker.c walker.h $(RABBIT)/rabbit.h | $(BIN)
-	$(CC) $(CPPFLAGS) $(CFLAGS) -I$(RABBIT) -c walker.c -o $@
-
-$(BIN)/%.o: %.c walker.h $(RABBIT)/rabbit.h | $(BIN)
+$(BIN)/%.o: %.c run_file.h $(RABBIT)/rabbit.h $(RABBIT)/rabbit_walk.h | $(BIN)
 	$(CC) $(CPPFLAGS) $(CFLAGS) -I$(RABBIT) -c $< -o $@
 
-$(BIN)/%: $(BIN)/%.o $(BIN)/walker.o $(LIBRABBIT)
-	$(CC) $(CFLAGS) $(LDFLAGS) -o $@ $< $(BIN)/walker.o $(LIBRABBIT) -lm
+$(BIN)/%: $(BIN)/%.o $(BIN)/run_file.o $(LIBRABBIT)
+	$(CC) $(CFLAGS) $(LDFLAGS) -o $@ $< $(BIN)/run_file.o $(LIBRABBIT) -lm
 
 clean:
 	rm -f $(PROGRAMS:%=$(BIN)/%) $(BIN)/*.o

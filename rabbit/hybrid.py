@@ -36,14 +36,13 @@ and StepRecord.slip_ticks / impact_slip count the violations.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ._library import Library, load_library
+from .walk import Command, Hook, Tick  # noqa: F401 (the hook's types, public here too)
 
 N_SUBSTEPS_MAX = 16
 """Most RK4 substeps per call of the generated step (codegen.controller.N_SUBSTEPS_MAX)."""
@@ -270,36 +269,6 @@ class HybridResult:
             raise FallError(self.fall)
 
 
-@dataclass(frozen=True)
-class Tick:
-    """What the hook sees at a control tick (read-only; arrays must not be modified)."""
-
-    t: float
-    step: int
-    t_step_start: float
-    x: np.ndarray
-    y: np.ndarray
-    dy: np.ndarray
-    S_L: np.ndarray
-    V_L: float
-    foot_p: np.ndarray
-    foot_v: np.ndarray
-    grf: np.ndarray
-    impact: bool  # an impact happened during the previous tick
-
-
-@dataclass
-class Command:
-    """What the hook may change before the next tick: beta, dbeta (4 x (M+1)), tau_dist (4)."""
-
-    beta: np.ndarray
-    dbeta: np.ndarray
-    tau_dist: np.ndarray
-
-
-Hook = Callable[[Tick, Command], None]
-
-
 @dataclass
 class _Monitor:
     foot_p: np.ndarray
@@ -310,106 +279,6 @@ class _Monitor:
     dy: np.ndarray
     S_L: np.ndarray
     V_L: float
-
-
-@dataclass
-class _StepStats:
-    peak_abs_u: float = 0.0
-    peak_abs_torque: float = 0.0
-    min_normal_force: float = math.inf
-    max_friction_ratio: float = 0.0
-    min_foot_y: float = math.inf
-    slip_ticks: int = 0
-
-    def add(self, u: np.ndarray, mon: _Monitor, limit: float | None = None) -> None:
-        peak = float(np.max(np.abs(u)))
-        self.peak_abs_u = max(self.peak_abs_u, peak)
-        self.peak_abs_torque = max(
-            self.peak_abs_torque, peak if limit is None else min(peak, limit)
-        )
-        self.min_foot_y = min(self.min_foot_y, float(mon.foot_p[1]))
-        grf = mon.grf
-        fx, fy = float(grf[0]), float(grf[1])
-        self.min_normal_force = min(self.min_normal_force, fy)
-        ratio = abs(fx) / fy if fy > 0 else math.inf
-        self.max_friction_ratio = max(self.max_friction_ratio, ratio)
-
-
-@dataclass
-class _Recorder:
-    enabled: bool
-    t: list = field(default_factory=list)
-    x: list = field(default_factory=list)
-    step: list = field(default_factory=list)
-    y: list = field(default_factory=list)
-    dy: list = field(default_factory=list)
-    S: list = field(default_factory=list)
-    V: list = field(default_factory=list)
-
-    def add(self, t: float, x: np.ndarray, step: int, mon: _Monitor) -> None:
-        if self.enabled:
-            self.t.append(t)
-            self.x.append(x)
-            self.step.append(step)
-            self.y.append(mon.y)
-            self.dy.append(mon.dy)
-            self.S.append(mon.S_L)
-            self.V.append(mon.V_L)
-
-    def trajectory(self) -> Trajectory | None:
-        if not self.enabled:
-            return None
-        return Trajectory(
-            np.array(self.t),
-            np.array(self.x).reshape(-1, 14),
-            np.array(self.step, dtype=int),
-            np.array(self.y).reshape(-1, 4),
-            np.array(self.dy).reshape(-1, 4),
-            np.array(self.S).reshape(-1, 4),
-            np.array(self.V),
-        )
-
-
-class _FastCall:
-    """A generated function on the hot path: inputs copied into its preallocated buffers.
-
-    For the native backend this skips the per-call validation of rabbit._binding (shape and
-    NaN checks; the integrator checks the state itself) and costs about a third of it;
-    other backends are called as they are.
-    """
-
-    def __init__(self, fn):
-        self.fn = fn
-        self._native = all(hasattr(fn, a) for a in ("_in", "_out", "_cfun", "_call_args"))
-
-    def __call__(self, *args) -> tuple[np.ndarray, ...]:
-        fn = self.fn
-        if not self._native:
-            return fn(*args)
-        for buf, value in zip(fn._in, args, strict=True):
-            buf[...] = value
-        if fn._cfun(*fn._call_args) != 0:
-            raise RuntimeError(f"{fn.name} returned an error status")
-        return tuple(out.copy() for out in fn._out)
-
-
-@dataclass
-class _Walk:
-    """Mutable state of one run."""
-
-    t: float
-    x: np.ndarray
-    mon: _Monitor
-    cmd: Command
-    step: int
-    t_step_start: float
-    complete: bool
-    stats: _StepStats
-    steps: list
-    rec: _Recorder
-    impacted: bool = False
-    fall: Fall | None = None
-    n_ticks: int = 0
 
 
 class HybridSimulator:
@@ -428,7 +297,7 @@ class HybridSimulator:
         self.options = options or HybridOptions()
         self.library = library if library is not None else load_library(model, backend)
         pre = f"rabbit_control_m{M}"
-        self._step = _FastCall(self.library[f"{pre}_step"])
+        self._step = self.library[f"{pre}_step"]
         self._u_io = self.library[f"{pre}_u_io"]
         self._monitor = self.library[f"{pre}_monitor"]
         self._vf = self.library[f"{pre}_vector_field"]
@@ -488,27 +357,21 @@ class HybridSimulator:
         return out[0], out[1], _Monitor(*out[3:10], float(out[10][0]))
 
     def locate_impact(self, x, beta, dbeta, tau_dist, dt: float, g0: float) -> float:
-        """s* in (0, dt] with foot_y(x(t + s*)) = 0 (Brent, bracket [0, dt], to event_tol).
+        """s* in (0, dt] with foot_y(x(t + s*)) = 0: the C core's Brent's method (the
+        algorithm of scipy.optimize.brentq; bracket [0, dt], xtol = 1e-3 event_tol).
 
         g(s) is the same RK4 map over s (h = s / substeps), a smooth function of s that
         equals the tick at s = dt.
         """
+        from . import walk_config
+        from .walk import Core, Walker
 
-        def height(s: float) -> float:
-            if s <= 0.0:
-                return g0
-            return float(self.integrate(x, beta, dbeta, tau_dist, s)[2].foot_p[1])
-
-        if height(dt) == 0.0:
-            return dt
-        return brentq(
-            height,
-            0.0,
-            dt,
-            xtol=1e-3 * self.options.event_tol,
-            rtol=4 * np.finfo(float).eps,
-            maxiter=200,
-        )
+        x = np.asarray(x, dtype=float)
+        g1 = float(self.integrate(x, beta, dbeta, tau_dist, dt)[2].foot_p[1])
+        cfg = walk_config.external(Core.of(self.library), self.M, self.options, beta, None)
+        walker = Walker(self.library, cfg, x0=x)
+        walker.command(beta, dbeta, tau_dist)
+        return walker.locate_impact(x, dt, g0, g1)
 
     # ------------------------------------------------------------------ the run
 
@@ -526,17 +389,20 @@ class HybridSimulator:
         state: HybridState | None = None,
         starts_at_impact: bool = True,
     ) -> HybridResult:
-        """Simulate until n_steps impacts, t_final, or a fall.
+        """Simulate until n_steps impacts, t_final, or a fall (in the C core, rabbit.walk).
 
         Give x0 (14: q, dq, u; see initial_state) and beta (4 x (M+1)), or the `final` state
         of a previous run. dbeta defaults to zero; tau_dist (4, [N m]) is a disturbance the
-        hook may change. starts_at_impact: x0 is a post-impact state, so the first step is a
-        whole step (record.complete). With n_steps the run ends at that impact (the final
-        state is the post-impact state, t = t_impact, off the tick grid).
+        hook may change. The hook, if any, is called before every tick (the slow path: one
+        return to Python per tick). starts_at_impact: x0 is a post-impact state, so the
+        first step is a whole step (record.complete). With n_steps the run ends at that
+        impact (the final state is the post-impact state, t = t_impact, off the tick grid).
         """
+        from . import walk_config
+        from .walk import Core, Walker
+
         if n_steps is None and t_final is None:
             raise ValueError("run() needs n_steps or t_final")
-        o = self.options
         if state is None:
             if x0 is None or beta is None:
                 raise ValueError("run() needs x0 and beta, or state")
@@ -550,216 +416,79 @@ class HybridSimulator:
                 t0,
                 starts_at_impact,
             )
-        cmd = Command(state.beta.copy(), state.dbeta.copy(), _or_zeros(tau_dist, (4,)).copy())
-        x = state.x.copy()
-        mon = self.monitor(x, cmd.beta, cmd.dbeta, cmd.tau_dist)
-        w = _Walk(
+        core = Core.of(self.library)
+        cfg = walk_config.external(
+            core, self.M, self.options, state.beta, 1 if hook is not None else None
+        )
+        walker = Walker(self.library, cfg, x0=state.x)
+        walker.set_state(
             state.t,
-            x,
-            mon,
-            cmd,
+            state.x,
+            state.beta,
+            state.dbeta,
             state.step,
             state.t_step_start,
             state.step_complete,
-            _StepStats(),
-            [],
-            _Recorder(o.record_trajectory),
         )
-        w.stats.add(x[10:14], mon, self._limit)
-        w.rec.add(w.t, x, w.step, mon)
-        w.fall = self._check(w)
+        walker.command(tau=_or_zeros(tau_dist, (4,)))
         t_end = math.inf if t_final is None else t_final
-        try:
-            self._loop(w, state, t_end, n_steps, hook)
-        except KeyboardInterrupt as exc:
-            raise Interrupted(self._result(w, trim=True)) from exc
-        if w.fall is not None and o.raise_on_fall:
-            raise FallError(w.fall)
-        return self._result(w)
+        out = walker.run(n_steps, t_end, hook=hook if hook is not None else _no_hook)
+        result = _result(out, walker.state(), self.options.record_trajectory)
+        if out.interrupted:
+            raise Interrupted(result)
+        if result.fall is not None and self.options.raise_on_fall:
+            raise FallError(result.fall)
+        return result
 
-    def _result(self, w: _Walk, trim: bool = False) -> HybridResult:
-        """The result so far; trim: cut the samples to a length all recorded arrays share
-        (an interrupt can land between two appends)."""
-        if trim:
-            rec = w.rec
-            names = ("t", "x", "step", "y", "dy", "S", "V")
-            n = min(len(getattr(rec, k)) for k in names)
-            for k in names:
-                setattr(rec, k, getattr(rec, k)[:n])
-        final = HybridState(w.t, w.x, w.cmd.beta, w.cmd.dbeta, w.step, w.t_step_start, w.complete)
-        return HybridResult(list(w.steps), w.rec.trajectory(), w.fall, final, w.n_ticks)
 
-    def _loop(self, w: _Walk, state: HybridState, t_end: float, n_steps, hook) -> None:
-        o = self.options
-        k = 0
-        while w.fall is None and w.t < t_end - 1e-12:
-            if hook is not None:
-                hook(
-                    Tick(
-                        w.t,
-                        w.step,
-                        w.t_step_start,
-                        w.x,
-                        w.mon.y,
-                        w.mon.dy,
-                        w.mon.S_L,
-                        w.mon.V_L,
-                        w.mon.foot_p,
-                        w.mon.foot_v,
-                        w.mon.grf,
-                        w.impacted,
-                    ),
-                    w.cmd,
-                )
-            k += 1
-            t_next = min(state.t + k * o.dt, t_end)
-            if self._tick(w, t_next - w.t, n_steps):
-                break
-            w.t = t_next
-            w.stats.add(w.x[10:14], w.mon, self._limit)
-            w.rec.add(w.t, w.x, w.step, w.mon)
-            w.fall = w.fall or self._check(w)
+def _no_hook(tick, cmd) -> None:
+    """The start of a run without a hook: the command stays as it is."""
 
-    def _tick(self, w: _Walk, dt: float, n_steps: int | None) -> bool:
-        """Advance w by dt, through an impact if there is one; True when n_steps are done or
-        (strict contact) the stance foot slipped at the impact, with w.fall set."""
-        w.n_ticks += 1
-        w.impacted = False
-        beta, dbeta, tau = w.cmd.beta, w.cmd.dbeta, w.cmd.tau_dist
-        x1, beta1, mon1 = self.integrate(w.x, beta, dbeta, tau, dt)
-        g0, g1 = float(w.mon.foot_p[1]), float(mon1.foot_p[1])
-        if g0 > 0.0 and g1 <= 0.0 and np.isfinite(x1).all():
-            s = self.locate_impact(w.x, beta, dbeta, tau, dt, g0)
-            xm, beta_m, mon_m = self.integrate(w.x, beta, dbeta, tau, s)
-            if float(mon_m.foot_p[0]) > 0.0:  # else: behind the stance foot, see _check
-                t_imp = w.t + s
-                w.stats.add(xm[10:14], mon_m, self._limit)
-                slip = self._stance_slip(w, mon_m, t_imp, "just before the impact")
-                if slip is not None:  # strict: stop at the pre-impact state, no impact
-                    w.t, w.x, w.mon, w.cmd.beta = t_imp, xm, mon_m, beta_m
-                    w.rec.add(w.t, w.x, w.step, w.mon)
-                    w.fall = slip
-                    return True
-                x_plus, slip = self._impact_step(w, t_imp, xm, beta_m, float(mon_m.foot_p[0]))
-                mon_p = self.monitor(x_plus, beta_m, dbeta, tau)
-                w.stats.add(x_plus[10:14], mon_p, self._limit)
-                w.impacted = True
-                slip = slip or self._stance_slip(w, mon_p, t_imp, "just after the impact")
-                if slip is not None or (n_steps is not None and len(w.steps) >= n_steps):
-                    w.t, w.x, w.mon, w.cmd.beta = t_imp, x_plus, mon_p, beta_m
-                    w.rec.add(w.t, w.x, w.step, w.mon)
-                    w.fall = slip
-                    return True
-                if dt - s > 0.0:
-                    x1, beta1, mon1 = self.integrate(x_plus, beta_m, dbeta, tau, dt - s)
-                else:
-                    x1, beta1, mon1 = x_plus, beta_m, mon_p
-        w.x, w.mon, w.cmd.beta = x1, mon1, beta1
-        return False
 
-    def _impact_step(self, w: _Walk, t_imp, xm, beta_m, length) -> tuple[np.ndarray, Fall | None]:
-        """Apply the impact map at xm, close the step record, start the next.
-
-        Returns x+ and, in strict contact mode, the slip Fall of an impulse outside the
-        friction cone (in the new step, at t_imp; the closed step is kept).
-        """
-        q_plus, dq_plus, impulse, liftoff = self._impact(xm[0:5], xm[5:10])
-        if self.options.reinit_u_at_impact:
-            u_plus = self._u_io(q_plus, dq_plus, beta_m, w.cmd.dbeta, self._gains)[0]
-        else:
-            u_plus = xm[10:14].copy()
-        duration = t_imp - w.t_step_start
-        fn = float(impulse[1])
-        impulse_ratio = abs(float(impulse[0])) / fn if fn > 0 else math.inf
-        mu = self.options.friction
-        impact_slip = mu is not None and not impulse_ratio <= mu
-        w.steps.append(
-            StepRecord(
-                index=w.step,
-                t_start=w.t_step_start,
-                t_impact=t_imp,
-                step_length=length,
-                step_time=duration,
-                average_speed=length / duration if duration > 0 else math.nan,
-                peak_abs_u=w.stats.peak_abs_u,
-                min_normal_force=w.stats.min_normal_force,
-                max_friction_ratio=w.stats.max_friction_ratio,
-                min_foot_y=w.stats.min_foot_y,
-                impulse=impulse,
-                impulse_friction_ratio=impulse_ratio,
-                liftoff_vy=float(liftoff[1]),
-                complete=w.complete,
-                slip_ticks=w.stats.slip_ticks,
-                impact_slip=impact_slip,
-                peak_abs_torque=w.stats.peak_abs_torque,
-            )
+def _result(out, st: dict, recorded: bool) -> HybridResult:
+    """A HybridResult from the C core's samples, step records and final state."""
+    steps = [
+        StepRecord(
+            index=int(r["index"]),
+            t_start=float(r["t_start"]),
+            t_impact=float(r["t_impact"]),
+            step_length=float(r["step_length"]),
+            step_time=float(r["step_time"]),
+            average_speed=float(r["average_speed"]),
+            peak_abs_u=float(r["peak_abs_u"]),
+            min_normal_force=float(r["min_normal_force"]),
+            max_friction_ratio=float(r["max_friction_ratio"]),
+            min_foot_y=float(r["min_foot_y"]),
+            impulse=np.array(r["impulse"]),
+            impulse_friction_ratio=float(r["impulse_friction_ratio"]),
+            liftoff_vy=float(r["liftoff_vy"]),
+            complete=bool(r["complete"]),
+            slip_ticks=int(r["slip_ticks"]),
+            impact_slip=bool(r["impact_slip"]),
+            peak_abs_torque=float(r["peak_abs_torque"]),
         )
-        w.step, w.t_step_start, w.complete, w.stats = w.step + 1, t_imp, True, _StepStats()
-        slip = None
-        if impact_slip and self.options.contact == "strict":
-            what = (
-                f"impact impulse |P_x| / P_y = {impulse_ratio:.4f} > mu = {mu:g}"
-                if fn > 0
-                else f"impact impulse P_y = {fn:.4g} N s <= 0"
-            )
-            slip = Fall(
-                t_imp,
-                w.step,
-                "slip",
-                f"{what} at t = {t_imp:.4f} s (impact; P = ({float(impulse[0]):.3f}, "
-                f"{fn:.3f}) N s on the new stance foot)",
-            )
-        return np.concatenate([q_plus, dq_plus, u_plus]), slip
-
-    def _stance_slip(self, w: _Walk, mon: _Monitor, t: float, where: str) -> Fall | None:
-        """The stance friction cone at a sample: a violation (F_y > 0, |F_x| / F_y > mu) is
-        counted in the step's slip_ticks; in strict contact mode it is also a slip Fall."""
-        mu = self.options.friction
-        if mu is None:
-            return None
-        fx, fy = float(mon.grf[0]), float(mon.grf[1])
-        if not (fy > 0.0 and abs(fx) / fy > mu):
-            return None
-        w.stats.slip_ticks += 1
-        if self.options.contact != "strict":
-            return None
-        return Fall(
-            t,
-            w.step,
-            "slip",
-            f"stance friction ratio |F_x| / F_y = {abs(fx) / fy:.4f} > mu = {mu:g} at "
-            f"t = {t:.4f} s (stance, {where}; F = ({fx:.1f}, {fy:.1f}) N)",
+        for r in out.steps
+    ]
+    s = out.samples
+    trajectory = (
+        Trajectory(
+            np.array(s["t"]),
+            np.array(s["x"]).reshape(-1, 14),
+            np.array(s["step"]).astype(int),
+            np.array(s["y"]).reshape(-1, 4),
+            np.array(s["dy"]).reshape(-1, 4),
+            np.array(s["S_L"]).reshape(-1, 4),
+            np.array(s["V_L"]),
         )
-
-    def _check(self, w: _Walk) -> Fall | None:
-        """The fall criteria at the current sample."""
-        o, x, mon = self.options, w.x, w.mon
-        fall = None
-        if not np.isfinite(x).all():
-            fall = ("diverged", "the closed-loop state is not finite")
-        elif float(mon.hip[1]) < o.hip_min:
-            fall = ("hip_low", f"hip height {float(mon.hip[1]):.4f} m < {o.hip_min} m")
-        elif float(x[5]) <= o.theta_dot_min:
-            fall = (
-                "theta_dot_reversed",
-                f"dtheta/dt = {float(x[5]):.4f} rad/s <= {o.theta_dot_min} rad/s",
-            )
-        elif float(mon.grf[1]) < o.normal_force_min:
-            fall = (
-                "normal_force",
-                f"stance normal force {float(mon.grf[1]):.2f} N < {o.normal_force_min} N",
-            )
-        elif float(mon.foot_p[1]) < -o.scuff_depth:
-            fall = (
-                "scuff",
-                f"the swing foot is {-float(mon.foot_p[1]):.4f} m below the ground at "
-                f"x = {float(mon.foot_p[0]):.4f} m (it reached the ground behind the stance foot)",
-            )
-        elif w.t - w.t_step_start > o.max_step_time:
-            fall = ("no_impact", f"no impact within {o.max_step_time} s of the step start")
-        if fall is None:
-            return self._stance_slip(w, mon, w.t, "at a control tick")
-        return Fall(w.t, w.step, *fall)
+        if recorded
+        else None
+    )
+    f = out.fall
+    fall = None if f is None else Fall(f.time, f.step, f.cause, f.detail)
+    final = HybridState(
+        st["t"], st["x"], st["beta"], st["dbeta"], st["step"], st["t_step_start"], st["complete"]
+    )
+    return HybridResult(steps, trajectory, fall, final, st["ticks"])
 
 
 def _or_zeros(value, shape) -> np.ndarray:

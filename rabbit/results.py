@@ -296,17 +296,44 @@ def write_files(res: RunResults, out: Path, extra: dict | None = None) -> dict:
     write_steps_csv(res.steps, out / "steps.csv")
     names = [k for k in res.trajectory]
     units = [TRAJECTORY_UNITS.get(k, ("", ""))[0] for k in names]
-    np.savez_compressed(
+    save_npz(
         out / "trajectory.npz",
-        **res.trajectory,
-        names=np.array(names, dtype=str),
-        units=np.array(units, dtype=str),
+        {
+            **res.trajectory,
+            "names": np.array(names, dtype=str),
+            "units": np.array(units, dtype=str),
+        },
     )
     write_columns_json(out / "columns.json")
     summary = summarize(res)
     summary.update(extra or {})
     write_json(summary, out / "summary.json")
     return summary
+
+
+def save_npz(path: Path, arrays: dict, level: int = 1, worth: float = 0.9) -> None:
+    """An .npz (read by np.load) whose members are deflated (zlib level `level`) where that
+    pays: a member whose first 64 KiB do not shrink below `worth` of their size is stored.
+    The joint angles, rates and torques of a run barely compress (94-97 %) and were most of
+    the writing time; the piecewise-constant columns (step, demand, tau, alpha) shrink to a
+    few percent."""
+    import io
+    import zipfile
+    import zlib
+
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for name, value in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+            data = buf.getvalue()
+            probe = data[: 1 << 16]
+            packs = len(zlib.compress(probe, level)) < worth * len(probe)
+            zf.writestr(
+                f"{name}.npy",
+                data,
+                compress_type=zipfile.ZIP_DEFLATED if packs else zipfile.ZIP_STORED,
+                compresslevel=level if packs else None,
+            )
 
 
 def strict_json(doc: dict) -> str:

@@ -83,17 +83,17 @@ class HighLevel:
     step lengths outside it are not sensible even where the margins allow them).
     The reference of the law (docs/control.md, "High level"): the demand is clamped to the
     reachable range and shaped by two cascaded critically damped filters of time constant
-    demand_filter [s] (0: off; rabbit.high_level.ShapedDemand); led by lead x T_h, with
+    demand_filter [s] (0: off); led by lead x T_h, with
     T_h = T / (-ln delta^2) the lag of the walked speed behind F on the gait the robot is
     on (step time T, contraction delta^2 per step; lead 0: off), scaled by the critic's
     alpha1 / alpha1_nominal so that a disturbed low level gets a slower reference; then
     held inside the contact tube [v / (1 + speed_tube), v / (1 - speed_tube)] around the
-    last step's walked speed v (0: off), with |dv_r/dt| <= max_rate [m/s^2] (0: no bound;
-    rabbit.high_level.ReferenceLimiter). The law advances its knobs in time scaled by
+    last step's walked speed v (0: off), with |dv_r/dt| <= max_rate [m/s^2] (0: no bound). The
+    law advances its knobs in time scaled by
     (2 / e) sin^2(pi sigma / e) on sigma < e = impact_window and holds them after, so beta
     is at rest through every impact (1: no window); the low level follows the knobs through
     a critically damped filter of time constant knob_filter [s] (0: a linear ramp over each
-    update; rabbit.high_level.KnobFilter). integral_band [m/s]: int e dt of eq. 28
+    update). integral_band [m/s]: int e dt of eq. 28
     integrates only while |e| is below it and the border is not reached."""
 
     alpha1: float = 0.3
@@ -115,7 +115,7 @@ class HighLevel:
 
 @dataclass(frozen=True)
 class Critic:
-    """Critic agent (eq. 31-32) and its rules (SPEC section 7); see rabbit.high_level.
+    """Critic agent (eq. 31-32) and its rules, run by the C core (generated/rabbit_walk.c).
 
     E_max: bound on ||(y, dy)|| (rad, rad/s); rate_band [1/s] and error_floor: dead band of
     the d||e||/dt > 0 test; filter_time [s]: low-pass of d||e||/dt; delta_l [s], delta_m
@@ -152,13 +152,14 @@ class LowLevel:
 @dataclass(frozen=True)
 class Disturbance:
     """Joint-torque pulses unknown to the controller: `amplitude` [N m] times `joints` (4
-    weights) during the first `share` of each step's predicted duration, for `n_steps` steps
-    from step index `first_step`."""
+    weights) for `share` of each step's predicted duration, starting at `phase` of it (0: at
+    the step's start, as in the paper), for `n_steps` steps from step index `first_step`."""
 
     amplitude: float = 0.0
     joints: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
     share: float = 0.2
     first_step: int = 0
+    phase: float = 0.0
     n_steps: int = 0
 
     def active_in(self, i: int) -> bool:
@@ -359,6 +360,8 @@ def _check_table(path, name, obj) -> None:
             )
     if isinstance(obj, Disturbance) and not 0 < obj.share <= 1:
         raise _err(path, "disturbance.share", f"must be in (0, 1], got {obj.share}")
+    if isinstance(obj, Disturbance) and not 0 <= obj.phase < 1:
+        raise _err(path, "disturbance.phase", f"must be in [0, 1), got {obj.phase}")
     if isinstance(obj, Critic) and not obj.alpha_min > 0:
         raise _err(path, "critic.alpha_min", "must be > 0")
     if isinstance(obj, HighLevel):

@@ -2,10 +2,12 @@
 
     python -m rabbit.simulate --scenario paper-step --out out/step [--steps N] [--gait NAME]
 
-The low level (FLBS, impacts) runs in generated C through rabbit.hybrid; the high level
-(adaptive deforming, eq. 28-30) and the critic (eq. 31-32) run in Python in the hook of
-rabbit.supervisor, every `high_level.update_period` seconds (default 10 ms) and every tick
-respectively. Writes
+The whole closed loop runs in the C core (generated/rabbit_walk.c, driven by rabbit.walk):
+the low level (FLBS, impacts, plant checks), the high level (adaptive deforming, eq. 28-30)
+every `high_level.update_period` seconds (default 10 ms) and the critic (eq. 31-32) every
+tick. Python keeps the scenario, the reachable range, the results and the figures.
+`--export-c FILE` also writes the run's configuration for the C example (examples/walker.c),
+which prints the same steps. Writes
 DIR/steps.csv, DIR/trajectory.npz, DIR/summary.json, DIR/columns.json, the figures and an
 animation, atomically: an interrupted (Ctrl-C: exit status 130) or failed run leaves an
 earlier DIR as it was and writes what it computed to DIR.partial/ (docs/results.md). A bad
@@ -16,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import math
 import numbers
 import subprocess
 import sys
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import walk_config
 from ._cli import InputError, Parser, one_line, out_dir
 from ._cli import run as run_cli
 from .gait import Gait, UnknownGaitError, gait_path, load_gait
@@ -36,6 +38,7 @@ from .hybrid import (
     post_impact_orbit_state,
 )
 from .knobs import knob_map
+from .reachable import reachable_range
 from .results import (
     RunResults,
     commit,
@@ -48,7 +51,7 @@ from .results import (
     write_json,
 )
 from .scenario import Scenario, ScenarioError, load_scenario, run_notes, run_warnings
-from .supervisor import Supervisor, reachable_range
+from .walk import HL_EXTERNAL, Core, Hook, Walker, WalkOutput
 
 
 def _progress(i: int, n: int, v: float, v_des: float, tty: bool, width: int = 30) -> str | None:
@@ -95,8 +98,16 @@ def simulate(
     animation: bool = True,
     animation_steps: tuple[int, int] | None = None,
     command: list[str] | None = None,
+    high_level: Hook | None = None,
+    export_c: str | Path | None = None,
 ) -> dict:
     """Run a scenario; write its files into `out` (if given); return the summary dict.
+
+    The closed loop runs in the C core (rabbit.walk). `high_level`: a research hook that
+    replaces the C high level and critic (the slow path): called every
+    `high_level.update_period` with (Tick, Command), it sets beta, dbeta and tau_dist for
+    the next period. `export_c`: also write the run's configuration for the C example
+    (examples/walker.c), which then prints the same steps.
 
     `out` is written atomically (docs/results.md): the files go into a temporary folder
     beside it, which replaces `out` when the run is complete. A run that fails or is
@@ -145,72 +156,66 @@ def simulate(
         friction=sc.plant.friction,
         contact=sc.plant.contact,
     )
-    sim = HybridSimulator(g.M, options, library=g.library)
+    core = Core.of(g.library)
     reachable = reachable_range(knobs, sc.knobs, sc.high_level)
     say(
         f"rabbit: scenario {sc.name} on gait '{g.name}' (M = {g.M}), knobs "
         f"{'+'.join(sc.knobs)}, {n_steps} steps; reachable {reachable['speed_min']:.3f}-"
         f"{reachable['speed_max']:.3f} m/s"
     )
-    ctl = Supervisor(sc, knobs, ll.dt, reachable, warn)
-    v_start, v_demand = float(ctl.hl.state.speed), float(sc.demand.value(0.0))
+    cfg = walk_config.scenario(core, sc, knobs, options, reachable)
+    x0 = None
+    if high_level is not None:
+        beta0 = knobs.beta(knobs.start())
+        q0, dq0 = post_impact_orbit_state(g.library, beta0)
+        x0 = HybridSimulator(g.M, options, library=g.library).initial_state(q0, dq0, beta0)
+        cfg["high_level"] = HL_EXTERNAL
+        cfg["beta_nom"] = beta0
+    if export_c is not None:
+        _export(cfg, sc, g, n_steps, export_c)
+    walker = Walker(g.library, cfg, x0=x0)
+    start_gait = Gait(knobs.beta(knobs.start()), library=g.library).hzd()
+    v_start, v_demand = float(walker.knobs(knobs.start())[1]), float(sc.demand.value(0.0))
     if abs(v_demand - v_start) > START_GAP * v_start:
         notes.append(
             f"the demand starts at {v_demand:.3f} m/s while the robot starts on its start gait "
             f"at {v_start:.3f} m/s: the first steps close that gap"
         )
     if n_steps > LONG_RUN:
-        sim_time = n_steps * ctl.t_pred
+        step_time = start_gait["step_time"]
         print(
-            f"rabbit: a long run: {n_steps} steps, about {sim_time:.0f} s of simulated time "
-            f"({ctl.t_pred:.3f} s per step); it can take minutes: Ctrl-C stops it and keeps "
+            f"rabbit: a long run: {n_steps} steps, about {n_steps * step_time:.0f} s of simulated "
+            f"time ({step_time:.3f} s per step); it can take minutes: Ctrl-C stops it and keeps "
             f"what is done in {partial_dir(out) if out is not None else 'nothing (no out)'}",
             file=sys.stderr,
             flush=True,
         )
     provenance = _provenance(sc, g, gait or sc.gait, command)
-    beta0 = ctl.beta_now
-    q0, dq0 = post_impact_orbit_state(g.library, beta0)
-    x0 = sim.initial_state(q0, dq0, beta0)
-    start = time.perf_counter()
-    done = {"n": 0}
-
     tty = sys.stderr.isatty()
-
-    def hook(tick, cmd):
-        ctl(tick, cmd)
-        if progress and tick.step != done["n"]:
-            done["n"] = tick.step
-            v = ctl.v_walked if ctl.v_walked is not None else math.nan
-            line = _progress(tick.step, n_steps, v, ctl.sc.demand.of_step(tick.step), tty)
-            if line:
-                print(line, end="", file=sys.stderr, flush=True)
-
-    try:
-        result = sim.run(x0, beta0, n_steps=n_steps, hook=hook)
-    except KeyboardInterrupt as exc:
-        if progress and tty:
-            print(file=sys.stderr)
-        result = getattr(exc, "result", None)
-        if out is None or result is None:
-            raise
-        res = _results(sc, g, ctl, result, reachable, time.perf_counter() - start, notes)
-        reason = f"interrupted (Ctrl-C) after {len(result.steps)} of {n_steps} steps"
+    watch = _Watch(sc, reachable, n_steps, progress, tty, warn)
+    start = time.perf_counter()
+    run = walker.run(n_steps, hook=high_level, on_step=watch)
+    wall = time.perf_counter() - start
+    provenance["c_core"] = {"ticks": walker.state()["ticks"], "calls": walker.calls()}
+    if progress and tty:
+        print(file=sys.stderr)
+    res = _results(sc, g, knobs, run, reachable, wall, notes)
+    if run.interrupted:
+        if out is None:
+            raise KeyboardInterrupt
+        reason = f"interrupted (Ctrl-C) after {len(run.steps)} of {n_steps} steps"
         dst = _write_partial(res, out, {**provenance, "partial": reason})
         print(
-            f"rabbit: interrupted after {len(result.steps)} of {n_steps} steps: partial results "
+            f"rabbit: interrupted after {len(run.steps)} of {n_steps} steps: partial results "
             f"in {dst}/ ({out} is left as it was)",
             file=sys.stderr,
             flush=True,
         )
+        exc = KeyboardInterrupt()
         exc.rabbit_reported = True
-        raise
-    wall = time.perf_counter() - start
-    if progress and tty:
-        print(file=sys.stderr)
-    res = _results(sc, g, ctl, result, reachable, wall, notes)
-    if result.fall is not None:
-        f = result.fall
+        raise exc
+    if run.fall is not None:
+        f = run.fall
         print(
             f"rabbit: the robot fell at t = {f.time:.3f} s in step {f.step}: {f.cause} "
             f"({f.detail}); results up to the fall are written",
@@ -243,12 +248,8 @@ def _write_partial(res: RunResults, out: Path, extra: dict) -> Path:
     return commit_partial(tmp, out)
 
 
-def _results(sc, g, ctl, result, reachable, wall, notes) -> RunResults:
-    ctl._close_step(len(result.steps))
-    res = _collect(sc, g, ctl, result, reachable, wall)
-    for row, rec in zip(res.steps, result.steps):
-        row["slip_ticks"] = rec.slip_ticks
-        row["impact_slip"] = int(rec.impact_slip)
+def _results(sc, g, knobs, run: WalkOutput, reachable, wall, notes) -> RunResults:
+    res = _collect(sc, g, knobs, run, reachable, wall)
     res.plant = {
         "engine": sc.plant.engine,
         "torque_limit": sc.plant.saturation,
@@ -257,6 +258,58 @@ def _results(sc, g, ctl, result, reachable, wall, notes) -> RunResults:
     }
     res.notes = list(notes) + _notes(res)
     return res
+
+
+class _Watch:
+    """Per closed step (the C core returns after each): the progress line and the warning
+    when a demand is outside the reachable range (once per demand segment)."""
+
+    def __init__(self, sc: Scenario, reachable: dict, n_steps: int, progress, tty, warn):
+        self.sc, self.reachable, self.n_steps = sc, reachable, n_steps
+        self.progress, self.tty, self.warn = progress, tty, warn
+        self.seen = 0
+        self.warned: set = set()
+
+    def __call__(self, steps: np.ndarray) -> None:
+        for r in steps[self.seen :]:
+            if r["out_of_range"] == 1.0:
+                self._saturation(int(r["index"]), float(r["v_desired"]))
+        self.seen = len(steps)
+        if self.progress:
+            i = len(steps)
+            demand = self.sc.demand.of_step(i)
+            line = _progress(i, self.n_steps, float(steps[-1]["average_speed"]), demand, self.tty)
+            if line:
+                print(line, end="", file=sys.stderr, flush=True)
+
+    def _saturation(self, step: int, v_des: float) -> None:
+        r = self.reachable
+        top = v_des > r["speed_max"]
+        key = round(v_des, 3) if self.sc.demand.kind == "steps" else top
+        if key in self.warned:
+            return
+        self.warned.add(key)
+        border = r["speed_max"] if top else r["speed_min"]
+        self.warn(
+            f"\nstep {step}: demand {v_des:.3f} m/s is outside the valid region reachable "
+            f"with {'+'.join(self.sc.knobs)} ({r['speed_min']:.3f}-{r['speed_max']:.3f} m/s): "
+            f"saturated at the {'top' if top else 'bottom'} border, F = {border:.4f} m/s"
+        )
+
+
+def _export(cfg, sc: Scenario, g, n_steps: int, path) -> None:
+    """The run's configuration for examples/walker.c (rabbit.walk_config.export_text)."""
+    text = walk_config.export_text(
+        cfg,
+        [
+            f"rabbit C-core run: scenario {sc.name}, gait {g.name} (M = {g.M}), {n_steps} steps",
+            "written by `python -m rabbit.simulate --export-c`; run it with examples/walker.c",
+        ],
+    )
+    try:
+        Path(path).write_text(f"steps {n_steps}\n" + text)
+    except OSError as exc:
+        raise InputError(f"--export-c {path}: cannot write ({exc.strerror})") from None
 
 
 def _notes(res: RunResults) -> list[str]:
@@ -334,69 +387,71 @@ def _provenance(sc: Scenario, g, gait_name, command) -> dict:
         },
         "reachable_definition": (
             "speed range of the valid region the knobs reach from the start gait "
-            "(rabbit.supervisor.reachable_range: along the pace, or the connected valid "
+            "(rabbit.reachable.reachable_range: along the pace, or the connected valid "
             "region of an atlas sweep inside high_level.torso_bounds/step_bounds); "
             "`python -m rabbit.gait atlas` reports the valid cells of its own grid"
         ),
     }
 
 
-def _collect(
-    sc: Scenario, g: Gait, ctl: Supervisor, result, reachable: dict, wall: float
-) -> RunResults:
+def _collect(sc: Scenario, g, knobs, run: WalkOutput, reachable: dict, wall: float) -> RunResults:
     rows = []
-    for rec, extra in zip(result.steps, ctl.log.per_step):
+    for r in run.steps:
         rows.append(
             {
-                "step": rec.index,
-                "t_start": rec.t_start,
-                "t_impact": rec.t_impact,
-                "step_length": rec.step_length,
-                "v_actual": rec.average_speed,
-                **extra,
-                "peak_abs_u": rec.peak_abs_u,
-                "min_normal_force": rec.min_normal_force,
-                "max_friction_ratio": rec.max_friction_ratio,
+                "step": int(r["index"]),
+                "t_start": float(r["t_start"]),
+                "t_impact": float(r["t_impact"]),
+                "step_length": float(r["step_length"]),
+                "v_actual": float(r["average_speed"]),
+                "v_desired": float(r["v_desired"]),
+                "v_recommended": float(r["v_recommended"]),
+                "pace": float(r["pace"]),
+                "torso": float(r["torso"]),
+                "step_length_c": float(r["step_length_c"]),
+                "psi": float(r["psi"]),
+                "alpha1": float(r["alpha1"]),
+                "alpha2": float(r["alpha2"]),
+                "saturated": int(r["saturated"] == 1.0),
+                "disturbed": int(r["disturbed"] == 1.0),
+                "peak_abs_u": float(r["peak_abs_u"]),
+                "min_normal_force": float(r["min_normal_force"]),
+                "max_friction_ratio": float(r["max_friction_ratio"]),
+                "slip_ticks": int(r["slip_ticks"]),
+                "impact_slip": int(r["impact_slip"]),
             }
         )
-    tr = result.trajectory
-    n = len(tr.t)
-    lg = ctl.log
-
-    def pad(values, width=None):
-        arr = np.array(values, dtype=float)
-        if len(arr) == 0:
-            arr = np.zeros((0,) if width is None else (0, width))
-        if len(arr) < n:
-            last = arr[-1:] if len(arr) else np.zeros((1,) + arr.shape[1:])
-            arr = np.concatenate([arr, np.repeat(last, n - len(arr), axis=0)])
-        return arr[:n]
-
+    s = run.samples
+    n = len(s)
+    x = np.asarray(s["x"]).reshape(n, 14)
     stance_x = np.zeros(n)
     offset, k = 0.0, 0
-    impacts = [(r.t_impact, r.step_length) for r in result.steps]
-    for i, t in enumerate(tr.t):
+    impacts = [(row["t_impact"], row["step_length"]) for row in rows]
+    for i, t in enumerate(s["t"]):
         while k < len(impacts) and t >= impacts[k][0] - 1e-12:
             offset += impacts[k][1]
             k += 1
         stance_x[i] = offset
+    knob_arrays = {"beta_c": np.column_stack([s["torso"], s["step_length"]])}
+    if "pace" in knobs.names:
+        knob_arrays["pace"] = np.array(s["pace"])
     trajectory = {
-        "t": np.asarray(tr.t),
-        "q": tr.q,
-        "dq": tr.dq,
-        "u": tr.u,
-        "step": np.asarray(tr.step),
-        **ctl.knobs.physical_arrays(pad(lg.beta_c, len(ctl.knobs.names))),
-        "psi": pad(lg.psi),
-        "alpha": pad(lg.alpha, 2),
-        "v_desired": pad(lg.v_des),
-        "tau_dist": pad(lg.tau, 4),
-        "y_norm": pad(lg.y_norm),
+        "t": np.array(s["t"]),
+        "q": x[:, 0:5],
+        "dq": x[:, 5:10],
+        "u": x[:, 10:14],
+        "step": np.array(s["step"]).astype(int),
+        **knob_arrays,
+        "psi": np.array(s["psi"]),
+        "alpha": np.asarray(s["alpha"]).reshape(n, 2),
+        "v_desired": np.array(s["v_desired"]),
+        "tau_dist": np.asarray(s["tau"]).reshape(n, 4),
+        "y_norm": np.array(s["y_norm"]),
         "stance_foot_x": stance_x,
     }
     fall = None
-    if result.fall is not None:
-        f = result.fall
+    if run.fall is not None:
+        f = run.fall
         fall = {"time": f.time, "step": f.step, "cause": f.cause, "detail": f.detail}
     d = sc.disturbance
     return RunResults(
@@ -408,7 +463,7 @@ def _collect(
         reachable=reachable,
         fall=fall,
         wall_time=wall,
-        simulated_time=float(tr.t[-1] - tr.t[0]) if n else 0.0,
+        simulated_time=float(s["t"][-1] - s["t"][0]) if n else 0.0,
         demand_kind=sc.demand.kind,
         demand_changes=[list(c) for c in sc.demand.changes],
         disturbance=None
@@ -456,6 +511,13 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="step range of animation.gif (default: 4 mid steps)",
     )
+    parser.add_argument(
+        "--export-c",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="also write the run's configuration for the C example (examples/walker.c)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress (warnings still)")
     parser.add_argument("--debug", action="store_true", help="tracebacks for errors")
     args = parser.parse_args(argv)
@@ -471,6 +533,7 @@ def main(argv: list[str] | None = None) -> int:
             animation=not args.no_animation,
             animation_steps=tuple(args.animate_steps) if args.animate_steps else None,
             command=["python", "-m", "rabbit.simulate", *(sys.argv[1:] if argv is None else argv)],
+            export_c=args.export_c,
         )
         print(format_summary(summary))
         print(f"results in {args.out}/ (steps.csv, trajectory.npz, summary.json, figures)")

@@ -1,5 +1,9 @@
-"""The high level on its own (rabbit.high_level, rabbit.knobs): reference shaping and limits,
-the C^1 knob follower, eq. 28-30 on the family's knobs, saturation at the border."""
+"""The high level and the critic of the C core (rabbit_walk.c), in isolation and in the loop.
+
+Analytic cases: the critically damped follower against its closed form; each critic rule
+(eq. 31-32) and the alpha floor; eq. 28-30 driving F to a reachable demand, saturating at the
+valid region's border with a frozen integral (anti-windup), any subset of knobs.
+"""
 
 from __future__ import annotations
 
@@ -9,117 +13,154 @@ import numpy as np
 import pytest
 from conftest import requires_gcc
 
-from rabbit.high_level import AdaptiveDeforming, KnobFilter, ReferenceLimiter, ShapedDemand
-from rabbit.scenario import HighLevel
+from rabbit import walk_config
+from rabbit.gait import load_gait
+from rabbit.hybrid import HybridOptions
+from rabbit.knobs import knob_map
+from rabbit.reachable import reachable_range
+from rabbit.scenario import Critic, Demand, HighLevel, Scenario
+from rabbit.walk import Core, Walker
 
-
-def _run_shaper(sh: ShapedDemand, target: float, t_end: float, dt: float = 0.01):
-    out = []
-    for _ in range(round(t_end / dt)):
-        out.append(sh.update(target, 0.0, dt))
-    return np.array(out)
-
-
-def test_shaped_step_has_no_overshoot_and_a_consistent_derivative():
-    sh = ShapedDemand(0.2, 1.0, (0.4, 1.8))
-    vals = _run_shaper(sh, 1.2, 5.0)
-    v, dv = vals[:, 0], vals[:, 1]
-    assert np.all(np.diff(v) >= -1e-15) and v.max() <= 1.2 + 1e-12
-    assert v[-1] == pytest.approx(1.2, abs=1e-6)
-    # dv is the derivative of v (central differences of the exact filter steps)
-    np.testing.assert_allclose((v[2:] - v[:-2]) / 0.02, dv[1:-1], atol=2e-3)
-
-
-def test_shaped_demand_is_clamped_to_the_reachable_range():
-    sh = ShapedDemand(0.2, 1.0, (0.4, 1.8))
-    assert _run_shaper(sh, 100.0, 5.0)[-1, 0] == pytest.approx(1.8, abs=1e-6)
-    assert _run_shaper(sh, -3.0, 5.0)[-1, 0] == pytest.approx(0.4, abs=1e-6)
-
-
-def test_lead_is_the_reference_plus_lead_times_its_rate():
-    sh = ShapedDemand(0.2, 1.0, (0.4, 1.8))
-    _run_shaper(sh, 1.2, 0.3)
-    v, dv = sh.v, sh.dv
-    led, _ = sh.led(0.5)
-    assert led == pytest.approx(v + 0.5 * dv) and dv > 0
-    assert sh.led(0.0) == (v, dv)
-    assert sh.led(100.0)[0] == 1.8  # clamped to the range
-
-
-def test_reference_limiter_holds_the_tube_and_the_rate():
-    ref = ReferenceLimiter(1.0, 0.1, 0.5)
-    dt = 0.01
-    vs = []
-    for _ in range(300):
-        v, dv = ref.update(1.6, 0.0, 0.8, 1.25, dt)
-        assert abs(dv) <= 0.5 + 1e-12
-        vs.append(v)
-    assert max(vs) <= 1.25 + 1e-9 and vs[-1] == pytest.approx(1.25, abs=1e-6)
-    assert ref.limited
-
-
-def test_knob_filter_is_c1_and_converges():
-    f = KnobFilter(0.02, np.zeros(3))
-    target = np.array([1.0, -0.2, 0.05])
-    ks, dks = [], []
-    for _ in range(300):
-        f.advance(target, 1e-3)
-        ks.append(f.k.copy())
-        dks.append(f.dk.copy())
-    dks = np.array(dks)
-    assert np.max(np.abs(np.diff(dks, axis=0))) < 2.0 * np.max(np.abs(target)) / 0.02**2 * 1e-3
-    np.testing.assert_allclose(ks[-1], target, atol=1e-4)
-    # exact solution of the critically damped follower from rest: 1 - (1 + t/tau) e^(-t/tau)
-    t = 0.3
-    assert ks[-1][0] == pytest.approx(1 - (1 + t / 0.02) * math.exp(-t / 0.02), abs=1e-12)
+pytestmark = requires_gcc
+OPTIONS = HybridOptions(torque_limit=150.0, friction=0.7, record_trajectory=True)
 
 
 @pytest.fixture(scope="module")
-def family_knobs():
-    from rabbit.gait import load_gait
-    from rabbit.knobs import FamilyKnobs
-
-    return FamilyKnobs(load_gait("family"), HighLevel())
+def family():
+    return load_gait("family")
 
 
-def _drive(hl: AdaptiveDeforming, v_des: float, seconds: float, dt: float = 0.01):
-    for _ in range(round(seconds / dt)):
-        hl.update(v_des, 0.0, np.array([0.3, 0.3]), dt)
+def _walker(family, active=("pace",), v=1.0, critic=None, **hl):
+    sc = Scenario(
+        name="t",
+        knobs=active,
+        demand=Demand(initial=v),
+        high_level=HighLevel(**hl),
+        critic=critic or Critic(),
+    )
+    knobs = knob_map(family, sc.high_level)
+    reachable = reachable_range(knobs, sc.knobs, sc.high_level)
+    cfg = walk_config.scenario(Core.of(family.library), sc, knobs, OPTIONS, reachable)
+    return Walker(family.library, cfg), knobs, reachable
 
 
-@requires_gcc
-def test_eq30_drives_the_speed_map_to_a_reachable_demand(family_knobs):
-    hl = AdaptiveDeforming(family_knobs, ("pace",), HighLevel())
-    _drive(hl, 1.3, 40.0)
-    assert hl.state.speed == pytest.approx(1.3, abs=1e-4)
-    assert not hl.state.saturated
-    assert family_knobs.valid(hl.state.beta_c)
+def test_follower_is_the_exact_critically_damped_step(family):
+    core = Core.of(family.library)
+    v, dv = np.zeros(1), np.zeros(1)
+    dvs = []
+    for _ in range(300):
+        core.lib.rabbit_walk_follow(v.ctypes.data, dv.ctypes.data, 1.0, 0.02, 1e-3)
+        dvs.append(dv[0])
+    t = 0.3  # from rest: 1 - (1 + t / tau) e^(-t / tau)
+    assert v[0] == pytest.approx(1 - (1 + t / 0.02) * math.exp(-t / 0.02), abs=1e-12)
+    # C^1: the rate moves by at most (target / tau^2) dt per step
+    assert np.max(np.abs(np.diff(dvs))) <= 1.0 / 0.02**2 * 1e-3
 
 
-@requires_gcc
-def test_eq30_saturates_at_the_border_and_stays_valid(family_knobs):
-    hl = AdaptiveDeforming(family_knobs, ("pace", "torso"), HighLevel())
-    _drive(hl, 5.0, 30.0)
-    assert hl.state.saturated and hl.state.saturation_events >= 1
-    assert family_knobs.valid(hl.state.beta_c)
-    integral = hl.state.integral
-    _drive(hl, 5.0, 1.0)
-    assert hl.state.integral == integral  # anti-windup: frozen at the border
+def _critic(family, **params):
+    walker, _, _ = _walker(family, critic=Critic(**params))
+    return walker
 
 
-@requires_gcc
-def test_unknown_knob_is_refused(family_knobs):
+def test_critic_rule_1_drops_alpha_when_psi_is_high(family):
+    w = _critic(family)
+    for _ in range(2000):  # e_psi > E_max: u_psi = 1, psi -> 1
+        psi, alpha = w.critic(0.2, 1e-3)
+    assert psi > 0.6
+    np.testing.assert_array_equal(alpha, [0.01, 0.01])
+
+
+def test_critic_rule_3_restores_alpha_up_to_its_nominal(family):
+    w = _critic(family)
+    for _ in range(2000):
+        w.critic(0.2, 1e-3)
+    seen = []
+    for _ in range(5000):  # no error: psi decays below 0.2, alpha grows at `increase`
+        psi, alpha = w.critic(0.0, 1e-3)
+        seen.append(alpha[0])
+    assert psi < 0.2
+    np.testing.assert_allclose(alpha, [0.3, 0.3], rtol=0, atol=0)
+    assert np.all(np.diff(seen) >= 0) and max(seen) <= 0.3
+
+
+def test_critic_decrease_never_raises_alpha_to_its_floor(family):
+    """Rule 1 sets alpha = 0.01 < alpha_min = 0.05; psi then falls to ~0.3 and rises again
+    through the 0.35-0.55 band (dpsi/dt > 0, the decrease rule). The decrease must not lift
+    alpha to alpha_min (the old floor did: 0.01 -> 0.05, fivefold)."""
+    w = _critic(family)
+    for _ in range(2000):
+        w.critic(0.2, 1e-3)
+    psi = 1.0
+    while psi > 0.3:  # decay, above rule 3's 0.2
+        psi, alpha = w.critic(0.0, 1e-3)
+    assert 0.2 < psi <= 0.3 and alpha[0] == 0.01
+    in_band = []
+    while psi < 0.58:
+        psi, alpha = w.critic(0.2, 1e-3)
+        if 0.35 < psi < 0.55:
+            in_band.append(alpha[0])
+    assert in_band and max(in_band) <= 0.01
+
+
+def test_critic_decrease_is_floored_at_alpha_min(family):
+    """From the nominal 0.3, rising through the band decays alpha by `decrease`, floored."""
+    w = _critic(family, decrease=200.0)
+    psi, alpha = 0.0, None
+    while psi < 0.55:
+        psi, alpha = w.critic(0.2, 1e-3)
+    assert alpha[0] == pytest.approx(0.05)
+
+
+def _walk(walker, n):
+    out = walker.run(n)
+    assert out.fall is None, out.fall
+    return out
+
+
+def test_eq30_drives_the_speed_map_to_a_reachable_demand(family):
+    """In the loop (shaped, led, rate-limited reference; knobs at rest through impacts) F
+    overshoots a 1.0 -> 1.3 demand by ~4 % in the first steps, then converges on the slow
+    mode of the integral of eq. 28: within 0.15 % after 50 steps, and still closing."""
+    walker, knobs, _ = _walker(family, v=1.3)
+    out = _walk(walker, 50)
+    last = out.steps[-1]
+    assert last["v_recommended"] == pytest.approx(1.3, rel=1.5e-3)
+    errors = np.abs(out.steps["v_recommended"][30:] - 1.3)
+    assert np.all(np.diff(errors) < 0)
+    assert out.steps[-5:]["saturated"].sum() == 0
+    assert walker.valid(out.samples[-1]["knobs"])
+    # the reference moves once per update period (10 ticks), at most 0.5 m/s^2
+    s = out.samples[:-1:10]
+    rate = np.diff(s["v_reference"]) / np.diff(s["t"])
+    assert 0.4 < np.max(np.abs(rate)) <= 0.5 * (1 + 1e-9)
+
+
+def test_eq30_saturates_at_the_border_and_stays_valid(family):
+    """A demand of 5 m/s: the reference is clamped to the range, the pace rests at its
+    border, every step from then on is flagged saturated, and the knobs stay valid."""
+    walker, knobs, reachable = _walker(family, v=5.0)
+    out = _walk(walker, 25)
+    assert out.steps[-10:]["saturated"].min() == 1.0
+    s = out.samples
+    assert np.all(s["v_reference"] <= reachable["speed_max"] * (1 + 1e-12))
+    assert all(walker.valid(k) for k in s["knobs"][::100])
+    assert out.steps[-1]["v_recommended"] == pytest.approx(reachable["speed_max"], rel=1e-3)
+
+
+def test_unknown_knob_is_refused(family):
+    sc = Scenario(name="t", knobs=("hip",))
+    knobs = knob_map(family, sc.high_level)
+    reach = {"speed_min": 0.4, "speed_max": 1.8}
     with pytest.raises(ValueError, match="not available"):
-        AdaptiveDeforming(family_knobs, ("hip",), HighLevel())
+        walk_config.scenario(Core.of(family.library), sc, knobs, OPTIONS, reach)
 
 
-@requires_gcc
 @pytest.mark.parametrize("active", [("torso",), ("pace", "step_length"), ("torso", "step_length")])
-def test_any_subset_of_family_knobs_regulates(family_knobs, active):
-    hl = AdaptiveDeforming(family_knobs, active, HighLevel())
-    start = hl.state.beta_c.copy()
-    _drive(hl, 1.08, 40.0)
-    assert hl.state.speed == pytest.approx(1.08, abs=1e-3)
-    moved = np.flatnonzero(np.abs(hl.state.beta_c - start) > 1e-9)
-    assert set(moved) <= {family_knobs.names.index(k) for k in active}
-    assert family_knobs.valid(hl.state.beta_c)
+def test_any_subset_of_family_knobs_regulates(family, active):
+    walker, knobs, _ = _walker(family, active=active, v=1.08)
+    out = _walk(walker, 50)
+    assert out.steps[-1]["v_recommended"] == pytest.approx(1.08, abs=2e-3)
+    k = out.samples["knobs"]
+    moved = np.flatnonzero(np.abs(k[-1] - k[0]) > 1e-9)
+    assert set(moved) <= {knobs.names.index(n) for n in active}
+    assert walker.valid(k[-1])

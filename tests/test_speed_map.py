@@ -7,12 +7,17 @@
   off the orbit the error of zeta- = xi2^2/2 contracts by exactly delta^2 per step (the
   restricted Poincare map zeta- -> delta^2 zeta- + W(theta-) is affine), and the speed from
   a start off the manifold converges to F for any controller gains (the paper's Theorem 3);
-* the quadrature itself: N and 2N Chebyshev-Lobatto nodes agree;
+* the quadrature itself: N and 2N Chebyshev-Lobatto nodes agree (margins, optimizer), and the
+  emitted speed map (SPEED_GAUSS_NODES mapped Gauss-Legendre nodes) is within 1e-9 of a
+  converged 256-interval Chebyshev reference on the committed gaits, the committed family and
+  characterization offsets around them;
 * dF/dbeta and dF/dbeta_c against central finite differences;
 * the generated C against CasADi's evaluation of the same functions at the committed gaits.
 """
 
 from __future__ import annotations
+
+import json
 
 import casadi as ca
 import numpy as np
@@ -24,9 +29,11 @@ from hzd_support import (
     outputs,
 )
 
+from codegen import characterization
 from codegen import zero_dynamics as zd
+from codegen.quadrature import mapped_gauss
 from rabbit._library import load_library
-from rabbit.gait import Gait
+from rabbit.gait import GAITS_DIR, Gait
 
 GAITS = ("paper", "low-torque")
 SIM_RTOL = 1e-6  # F against the simulated per-step speed (relative)
@@ -61,6 +68,16 @@ def speed_function(M: int, params, N: int) -> ca.Function:
     h = zd.hzd_quantities(beta, zd.node_functions(M, params), N)
     keys = ("speed", "step_time", "zeta_minus", "W_minus")
     return ca.Function(f"hzd_n{N}", [beta], [h[k] for k in keys])
+
+
+def core_function(M: int, params, n: int = zd.SPEED_GAUSS_NODES, degree=None) -> ca.Function:
+    """(speed, step_time, zeta-, W(theta-)) of the emitted speed map's core (CasADi)."""
+    kw = {} if degree is None else {"degree": degree}
+    core = zd.speed_core(M, params, n, **kw)
+    beta = ca.MX.sym("beta", 4, M + 1)
+    out = dict(zip(zd.SPEED_CORE_OUTPUTS, core(beta)))
+    keys = ("speed", "step_time", "zeta_minus", "W_minus")
+    return ca.Function(f"core_n{n}", [beta], [out[k] for k in keys])
 
 
 def rel(a, b) -> float:
@@ -158,13 +175,147 @@ def test_quadrature_is_not_trivially_converged(gait):
     assert rel(coarse, fine) > 1e-6
 
 
-def test_emitted_hzd_uses_speed_nodes(gait, fixed_point):
-    ref = [float(v) for v in speed_function(gait.M, gait.library.params, zd.SPEED_NODES)(gait.beta)]
+def test_emitted_hzd_uses_the_speed_core(gait, fixed_point):
+    ref = [float(v) for v in core_function(gait.M, gait.library.params)(gait.beta)]
     got = [fixed_point[k] for k in ("speed", "step_time", "zeta_minus", "W_minus")]
     np.testing.assert_allclose(got, ref, rtol=C_ATOL, atol=0)
     margins = gait.margins().values  # on MARGIN_NODES: the same orbit
     assert rel(margins["step_time"], fixed_point["step_time"]) < QUADRATURE_RTOL
     assert rel(margins["zeta_minus"], fixed_point["zeta_minus"]) < QUADRATURE_RTOL
+
+
+# ---------------------------------------------------------------- the emitted rule, converged
+
+CONVERGED_INTERVALS = 256  # Chebyshev-Lobatto reference: converged to ~1e-14 (checked below)
+SPEED_RTOL = 1e-9  # the emitted F against the converged reference (relative)
+OFFSETS = ((-0.1, 0.0), (0.1, 0.0), (0.0, -0.05), (0.05, 0.03))  # beta_c offsets [rad, m]
+
+
+@pytest.fixture(scope="module")
+def rule_gaits(model) -> dict:
+    """The committed gaits, every member of the committed family, and characterization
+    offsets around paper and low-torque (mid-step zeta down to 0.11 of zeta+)."""
+    out = {name: Gait.load(name).beta for name in ("paper", "low-torque", "fast")}
+    for name in ("paper", "low-torque"):
+        nominal = Gait.load(name)
+        bc = nominal.nominal_characterization()
+        for d in OFFSETS:
+            out[f"{name}{list(d)}"] = nominal.characterize(bc + np.array(d))
+    family = json.loads((GAITS_DIR / "family.json").read_text())
+    for k, member in enumerate(family["members"]):
+        out[f"family[{k}]"] = np.array(member["beta"], dtype=float)
+    return out
+
+
+def converged_speed(M: int, params) -> ca.Function:
+    return speed_function(M, params, CONVERGED_INTERVALS)
+
+
+def test_reference_itself_is_converged(model):
+    beta = Gait.load("paper").beta
+    a = float(converged_speed(3, model.params)(beta)[0])
+    b = float(speed_function(3, model.params, 2 * CONVERGED_INTERVALS)(beta)[0])
+    assert rel(a, b) < 1e-13
+
+
+def test_emitted_speed_map_is_converged_to_1e_9(rule_gaits, model):
+    """F of the emitted rule (SPEED_GAUSS_NODES sausage-mapped Gauss-Legendre nodes) and of the
+    library's rabbit_gait_m<M>_speed against a 256-interval Chebyshev reference."""
+    lib = load_library("rabbit")
+    errors = {}
+    for name, beta in rule_gaits.items():
+        M = beta.shape[1] - 1
+        ref = float(converged_speed(M, model.params)(beta)[0])
+        emitted = float(lib[f"rabbit_gait_m{M}_speed"](beta)[0][0])
+        errors[name] = rel(emitted, ref)
+        step_time = float(core_function(M, model.params)(beta)[1])
+        assert rel(step_time, float(converged_speed(M, model.params)(beta)[1])) < SPEED_RTOL
+    worst = max(errors, key=errors.get)
+    assert errors[worst] < SPEED_RTOL, (worst, errors[worst])
+
+
+def test_rule_choice_has_teeth(rule_gaits, model):
+    """Plain Gauss-Legendre on the same node count misses 1e-9 on these gaits (the map is what
+    makes SPEED_GAUSS_NODES enough), and so does the mapped rule on 8 nodes."""
+    for kw in ({"degree": 1}, {"n": 8}):
+        worst = 0.0
+        for beta in rule_gaits.values():
+            M = beta.shape[1] - 1
+            f = core_function(M, model.params, **kw)
+            worst = max(
+                worst, rel(float(f(beta)[0]), float(converged_speed(M, model.params)(beta)[0]))
+            )
+        assert worst > SPEED_RTOL, kw
+
+
+def test_mapped_gauss_rule():
+    """Symmetric increasing nodes; exact where the mapped integrand f(g(x)) g'(x) (degree
+    7k + 6 for f = sigma^k, sausage degree 7) is within the rule's degree: 2n - 1 for the
+    weights, n - 1 for the cumulative matrix; plain Gauss-Legendre (degree 1) to n - 1."""
+    n = zd.SPEED_GAUSS_NODES
+    sigma, w, S = mapped_gauss(n)
+    assert np.all(np.diff(sigma) > 0) and 0 < sigma[0] and sigma[-1] < 1
+    np.testing.assert_allclose(sigma[::-1], 1 - sigma, atol=1e-15)
+    for k in range(6):
+        np.testing.assert_allclose(w @ sigma**k, 1 / (k + 1), rtol=1e-13)
+    for k in range(3):
+        np.testing.assert_allclose(S @ sigma**k, sigma ** (k + 1) / (k + 1), atol=1e-15)
+    sigma, w, S = mapped_gauss(n, 1)
+    for k in range(n):
+        np.testing.assert_allclose(S @ sigma**k, sigma ** (k + 1) / (k + 1), atol=1e-13)
+
+
+def test_core_is_exact_under_degree_elevation(model):
+    """The same curve as a degree-4 Bezier (even degree: the middle coefficient of the paired
+    evaluation) gives the same fixed point to rounding."""
+    b3 = Gait.load("paper").beta
+    b4 = np.zeros((4, 5))
+    for k in range(5):
+        b4[:, k] = (k / 4) * (b3[:, k - 1] if k > 0 else 0) + (1 - k / 4) * (
+            b3[:, k] if k < 4 else 0
+        )
+    o3 = [float(v) for v in core_function(3, model.params)(b3)]
+    o4 = [float(v) for v in core_function(4, model.params)(b4)]
+    np.testing.assert_allclose(o4, o3, rtol=1e-13)
+
+
+def test_core_jacobian_matches_central_differences(rule_gaits, model):
+    """dF/dbeta of the core (reverse-mode AD) against central differences of F in CasADi, on
+    gaits the library tests below do not use."""
+    for name in ("fast", "low-torque[0.05, 0.03]", "family[0]", "family[18]"):
+        beta = rule_gaits[name]
+        M = beta.shape[1] - 1
+        core = zd.speed_core(M, model.params)
+        J = np.asarray(core(beta)[1]).ravel()
+        flat = beta.ravel(order="F")
+        fd = np.zeros_like(J)
+        for i in range(flat.size):
+            e = np.zeros_like(flat)
+            e[i] = FD_STEP
+            fp = float(core((flat + e).reshape(beta.shape, order="F"))[0])
+            fm = float(core((flat - e).reshape(beta.shape, order="F"))[0])
+            fd[i] = (fp - fm) / (2 * FD_STEP)
+        scale = np.abs(J).max()
+        np.testing.assert_allclose(fd, J, rtol=FD_RTOL, atol=FD_RTOL * scale, err_msg=name)
+
+
+def test_speed_char_is_the_chain_rule_through_speed(gait):
+    """dF/dbeta_c of rabbit_gait_m<M>_speed_char = dF/dbeta (rabbit_gait_m<M>_speed) times the
+    characterization's Jacobian (by AD in CasADi, independent of the library)."""
+    params = gait.library.params
+    M = gait.M
+    bc = ca.SX.sym("bc", 2)
+    bn = ca.SX.sym("bn", 4, M + 1)
+    beta = characterization.characterize(bc, bn, params)
+    dchar = ca.Function("dchar", [bc, bn], [ca.jacobian(ca.vec(beta), bc)])
+    for beta_c in (
+        gait.nominal_characterization(),
+        gait.nominal_characterization() + [0.02, -0.01],
+    ):
+        F, J, b = gait.speed_characterization(beta_c)
+        dF = gait.library[f"rabbit_gait_m{M}_speed"](b)[1].ravel()
+        chain = dF @ np.asarray(dchar(beta_c, gait.beta))
+        np.testing.assert_allclose(J, chain, rtol=1e-12, atol=1e-12 * np.abs(chain).max())
 
 
 # ---------------------------------------------------------------- Jacobians

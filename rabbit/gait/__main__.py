@@ -85,10 +85,14 @@ def _report(args) -> int:
     return 0
 
 
+def _gait_text(beta) -> str:
+    """A gait as text for C: M, then beta's 4 rows (q2..q5), each value exactly (repr)."""
+    rows = [" ".join(repr(float(v)) for v in row) for row in beta]
+    return "\n".join([str(len(beta[0]) - 1), *rows]) + "\n"
+
+
 def _export(args) -> int:
     """Reads the gait file only: no compiled library is needed (nor built)."""
-    from ..embedded_reference import gait_to_text
-
     out = out_file(args.out) if args.out is not None else None
     path = gait_path(args.gait)
     data = read_gait_file(path)
@@ -97,7 +101,7 @@ def _export(args) -> int:
 
         text = GaitFamily.from_file(path).table_text()
     else:
-        text = gait_to_text(data["beta"])
+        text = _gait_text(data["beta"])
     if out is None:
         sys.stdout.write(text)
     else:

@@ -1,0 +1,376 @@
+/* rabbit_walk.h -- the closed loop of RABBIT in C: one walker = one robot + its controller.
+ *
+ * Hand-written C core beside the generated kernels (as acados keeps a C core beside its
+ * generated model functions). codegen copies it verbatim into generated/ and hashes it
+ * into manifest.json; it is built into the same librabbit. Strict C99, no globals: all
+ * state of a walker lives in one rabbit_walk struct, so any number of walkers run side by
+ * side (interleaved or one per thread). Python (rabbit.walk) drives this same code.
+ *
+ * What one walker does per control tick dt (default 1 ms):
+ *   low level   rabbit_control_m<M>_step: the FLBS closed loop x = (q, dq, u), fixed-step
+ *               RK4, with the gait beta(t) = beta + dbeta (t - t_tick) over the tick;
+ *   impacts     when the swing-foot height goes from > 0 to <= 0 with x > 0, its time is
+ *               found by Brent's method on the same RK4 map over s, then
+ *               (q+, dq+) = rabbit_impact_map(q-, dq-) and u+ = u_io(q+, dq+) (S_L = 0);
+ *   the plant   torques saturate at +-torque_limit; a joint disturbance pulse may act;
+ *   checks      falls (hip low, dtheta/dt <= 0, normal force, no impact, scuff, diverged)
+ *               and the Coulomb friction cone of the stance reaction and of each impact
+ *               impulse (strict: a violation is a fall "slip"; report: counted);
+ *   high level  every update_period: the demand v_d(s) is clamped to the reachable range,
+ *               shaped (two critically damped filters), led by the zero dynamics' lag,
+ *               held in a tube around the last step's walked speed and rate limited; then
+ *               the adaptive deforming law of the paper advances the knobs k:
+ *                   e = F(beta(k)) - v_r,  S_H = e + alpha1 int e dt,
+ *                   dk/dt = (dF/dk)^+ (dv_r/dt - alpha1 e - alpha2 S_H)     (eq. 28-30)
+ *               in the scaled pseudo-inverse over the active knobs, kept inside the valid
+ *               region (a step that would leave it is cut to the border by bisection; at
+ *               the border, pushing the same way costs one check), in time scaled by an
+ *               impact window so that the knobs rest through every impact; a C^1 follower
+ *               hands the low level beta(k_f(t)) and its rate every tick;
+ *   critic      every tick, on e_psi = ||(y, dy)||:                          (eq. 31-32)
+ *                   u_psi = 1 if (de_psi/dt > rate_band and e_psi > error_floor) or
+ *                           e_psi > E_max,
+ *                   dpsi/dt = -(1 - u_psi) psi / delta_l + delta_m u_psi (1 - psi);
+ *               psi > 0.6: alpha = 0.01; 0.35 < psi < 0.55 and dpsi/dt > 0: alpha decays
+ *               at rate `decrease`, floored at min(alpha, alpha_min) (never raised);
+ *               psi < 0.2: alpha grows at rate `increase` up to its nominal value.
+ *
+ * Equation numbers are those of the paper "Online regulation of walking gait speed for a
+ * five-link bipedal robot via adaptive deforming of virtual holonomic constraints"
+ * (restated, with this project's corrections, in docs/control.md of the repository).
+ *
+ * Knob maps (cfg.knob_map):
+ *   RABBIT_WALK_KNOBS_GAIT    k = (torso angle at impact [rad], step length [m]) on the
+ *                             characterization map around cfg.beta_nom;
+ *   RABBIT_WALK_KNOBS_FAMILY  k = (pace [m/s], torso offset [rad], step offset [m]) on a
+ *                             gait family: the chart c(pace) is a cubic spline through the
+ *                             members (cfg.family_*), beta = rabbit_gait_m<M>_family(c,
+ *                             dc/dpace, offsets, knees).
+ *
+ * Use:
+ *   rabbit_walk_config cfg;  rabbit_walk_default_config(&cfg);  ... set fields ...
+ *   static rabbit_walk w;    (about 150 KB: static or on the heap, not on a small stack)
+ *   rabbit_walk_init(&w, &cfg, NULL);          start on the orbit of the start knobs
+ *   while ((rc = rabbit_walk_run(&w, n_steps, INFINITY, &out)) == RABBIT_WALK_FULL ||
+ *          rc == RABBIT_WALK_STEP) { read out.samples / out.steps; reset out.n_* }
+ * Every struct below is made of doubles only (integers and flags stored as doubles), so a
+ * caller in another language can view them as arrays: rabbit_walk_fields() names them.
+ */
+#ifndef RABBIT_WALK_H
+#define RABBIT_WALK_H
+
+#include <stddef.h>
+
+#include "rabbit.h"
+
+#define RABBIT_WALK_VERSION 1
+
+#define RABBIT_WALK_NB_MAX RABBIT_N_BETA(RABBIT_M_MAX) /* doubles in beta, largest M */
+#define RABBIT_WALK_NK 3            /* knob vector size (2 for a single gait) */
+#define RABBIT_WALK_CHART_MAX 32    /* family chart size n = 4 (M - 1) */
+#define RABBIT_WALK_SEGMENTS_MAX 48 /* family spline segments (members - 1) */
+#define RABBIT_WALK_CHANGES_MAX 64  /* demand changes of a step demand */
+#define RABBIT_WALK_DETAIL 256      /* bytes of a fall's explanation */
+
+/* cfg.knob_map */
+#define RABBIT_WALK_KNOBS_GAIT 0
+#define RABBIT_WALK_KNOBS_FAMILY 1
+/* cfg.high_level */
+#define RABBIT_WALK_HL_INTERNAL 0 /* eq. 28-32 in this file */
+#define RABBIT_WALK_HL_EXTERNAL 1 /* the caller commands beta, dbeta, tau_dist every period */
+/* cfg.demand_kind */
+#define RABBIT_WALK_DEMAND_STEPS 0 /* initial, then changes (after_step, speed) */
+#define RABBIT_WALK_DEMAND_SINE 1  /* mean + amplitude sin(2 pi s / period), s = step + sigma */
+
+/* rabbit_walk_run results (>= 0) and errors (< 0). */
+#define RABBIT_WALK_DONE 0   /* n_steps impacts, or t_end, reached */
+#define RABBIT_WALK_FULL 1   /* an output buffer is full: read it, reset its count, go on */
+#define RABBIT_WALK_STEP 2   /* a step ended (only with out->stop_each_step) */
+#define RABBIT_WALK_UPDATE 3 /* external high level: rabbit_walk_command, then go on */
+#define RABBIT_WALK_FELL 4   /* the robot fell: w->fall_cause, w->fall_detail */
+#define RABBIT_WALK_ERR_CALL -1    /* a generated function returned an error */
+#define RABBIT_WALK_ERR_DEGREE -2  /* no generated functions for this M (or no family) */
+#define RABBIT_WALK_ERR_CONFIG -3  /* a configuration value is out of range: w->fall_detail */
+#define RABBIT_WALK_ERR_GAIT -4    /* the start gait has no periodic orbit */
+
+/* Fall causes (w->fall_cause; 0: none). */
+#define RABBIT_WALK_FALL_NONE 0
+#define RABBIT_WALK_FALL_HIP_LOW 1
+#define RABBIT_WALK_FALL_THETA_DOT 2
+#define RABBIT_WALK_FALL_NORMAL_FORCE 3
+#define RABBIT_WALK_FALL_NO_IMPACT 4
+#define RABBIT_WALK_FALL_SCUFF 5
+#define RABBIT_WALK_FALL_DIVERGED 6
+#define RABBIT_WALK_FALL_SLIP 7
+
+typedef struct {
+  /* ---- low level and plant */
+  double M;                   /* Bezier degree of the gait */
+  double dt;                  /* control tick [s] */
+  double substeps;            /* RK4 substeps per tick, 1..RABBIT_N_SUBSTEPS_MAX */
+  double eps;                 /* boundary layer of tanh(S_L / eps); <= 0: sign(S_L) */
+  double gains[RABBIT_N_GAINS]; /* FLBS gains (k, lambda1, lambda2, lambda3) x 4 channels */
+  double reinit_u;            /* 1: u+ = u_io(q+, dq+) at impact; 0: keep u */
+  double event_tol;           /* impact time tolerance [s] (Brent xtol = 1e-3 event_tol) */
+  double torque_limit;        /* plant torque saturation [N m]; <= 0: none */
+  double hip_min;             /* fall: hip height below this [m] */
+  double theta_dot_min;       /* fall: dtheta/dt at or below this [rad/s] */
+  double normal_force_min;    /* fall: stance normal force below this [N] */
+  double max_step_time;       /* fall: no impact within this of the step start [s] */
+  double scuff_depth;         /* fall: swing foot this far below the ground [m] */
+  double friction;            /* Coulomb mu of the ground; <= 0: the cone is not checked */
+  double contact_strict;      /* 1: a cone violation is a fall "slip"; 0: counted only */
+  double record;              /* 1: one sample per tick into out->samples; 0: steps only */
+  /* ---- knobs */
+  double knob_map;            /* RABBIT_WALK_KNOBS_GAIT or _FAMILY */
+  double active[RABBIT_WALK_NK];      /* 1 where the high level moves the knob */
+  double k0[RABBIT_WALK_NK];          /* start knobs */
+  double knob_scales[RABBIT_WALK_NK]; /* scaled pseudo-inverse: dk / knob_scales */
+  double torso_bounds[2];     /* knob domain: torso angle at impact [rad] */
+  double step_bounds[2];      /* knob domain: step length [m] */
+  double limits[4];           /* validity limits of rabbit_gait_m<M>_margins */
+  double failure_bits;        /* margins violation bits that make a gait invalid */
+  /* FAMILY: pace interval [lo, hi] already found valid at zero offsets (the start-up march
+   * along the pace knob, which bisected its ends to the border); inside it, at zero
+   * offsets, the verdict is known and margins are not evaluated again. lo > hi: none. */
+  double valid_pace[2];
+  double beta_nom[RABBIT_WALK_NB_MAX]; /* GAIT: the characterization's centre gait */
+  double family_n_chart;      /* FAMILY: chart size n */
+  double family_n_segments;   /* FAMILY: spline segments S */
+  double family_knees[2];     /* FAMILY: knee bending signs */
+  double family_breaks[RABBIT_WALK_SEGMENTS_MAX + 1]; /* member speeds [m/s] */
+  /* cubic per segment i and chart entry j: c = ((a3 s + a2) s + a1) s + a0,
+   * s = pace - breaks[i]; a_p at family_coeffs[(p_index * S + i) * n + j], p_index 0..3
+   * for a3, a2, a1, a0 (scipy's PPoly layout). */
+  double family_coeffs[4 * RABBIT_WALK_SEGMENTS_MAX * RABBIT_WALK_CHART_MAX];
+  /* ---- high level (eq. 28-30) */
+  double high_level;          /* RABBIT_WALK_HL_INTERNAL or _EXTERNAL */
+  double update_period;       /* [s], a multiple of dt (rounded) */
+  double alpha1, alpha2;      /* nominal gains of eq. 28-30 [1/s] */
+  double saturation_bisections; /* bisections to the valid region's border */
+  double saturation_tol;      /* relative |e| below which a cut step is not saturation */
+  double demand_filter;       /* tau of each of the two shaping filters [s]; 0: clamp only */
+  double knob_filter;         /* tau of the C^1 knob follower [s]; 0: linear in a period */
+  double speed_tube;          /* F within v / (1 +- tube) of the last walked speed v; 0: off */
+  double impact_window;       /* knobs move for sigma < window (< 1), rest through impacts */
+  double max_rate;            /* |dv_r/dt| limit of the reference [m/s^2]; 0: none */
+  double reference_tau;       /* return time of the limited reference to the target [s] */
+  double lead;                /* lead, in lags T / (-ln delta2) of the gait */
+  double shaping_delay;       /* lead added per demand_filter (group delay of the shaping) */
+  double integral_band;       /* int e dt integrates only while |e| < band [m/s] */
+  double speed_min, speed_max; /* reachable range of the valid region [m/s] */
+  double reach_tol;           /* relative tolerance of "demand inside the range" */
+  /* ---- critic (eq. 31-32) */
+  double critic_enabled;
+  double E_max, rate_band, error_floor, filter_time, delta_l, delta_m;
+  double decrease, increase, alpha_min;
+  /* ---- demand v_d(s), s = step index + phase sigma */
+  double demand_kind;         /* RABBIT_WALK_DEMAND_STEPS or _SINE */
+  double demand_initial;      /* [m/s] */
+  double demand_n_changes;
+  double demand_changes[2 * RABBIT_WALK_CHANGES_MAX]; /* (after_step, speed) pairs */
+  double demand_mean, demand_amplitude, demand_period; /* sine: [m/s], [m/s], [steps] */
+  /* ---- joint disturbance pulses (unknown to the controller) */
+  double dist_amplitude;      /* [N m] */
+  double dist_joints[RABBIT_NU]; /* weights per joint */
+  double dist_share;          /* of each disturbed step's predicted duration */
+  double dist_phase;          /* start of the pulse, as a share of that duration */
+  double dist_first_step, dist_n_steps;
+} rabbit_walk_config;
+
+/* One control-rate sample: the state at t and what the controller did over [t, t + dt). */
+typedef struct {
+  double t;                    /* [s] */
+  double x[RABBIT_NX];         /* (q [rad], dq [rad/s], u [N m]) */
+  double step;                 /* step index */
+  double t_step_start;         /* [s] */
+  double impact;               /* 1: an impact happened in the tick before t */
+  double y[RABBIT_NU], dy[RABBIT_NU], S_L[RABBIT_NU], V_L; /* low-level errors */
+  double foot_p[2], foot_v[2]; /* swing foot [m], [m/s] */
+  double grf[2];               /* stance reaction (F_x, F_y) [N] */
+  double hip[2];               /* [m] */
+  double knobs[RABBIT_WALK_NK]; /* knob follower k_f at t + dt */
+  double pace, torso, step_length; /* its physical values (pace NaN for a single gait) */
+  double psi, alpha[2];        /* critic */
+  double v_reference;          /* the reference eq. 30 tracks (shaped, led, limited) [m/s] */
+  double integral;             /* int e dt of eq. 28 [m] */
+  double v_desired;            /* demand v_d(s) [m/s] */
+  double tau[RABBIT_NU];       /* disturbance over the tick [N m] */
+  double y_norm;               /* e_psi = ||(y, dy)|| */
+} rabbit_walk_sample;
+
+/* One single-support phase, closed at its impact. */
+typedef struct {
+  double index, t_start, t_impact;
+  double step_length;          /* swing-foot x at impact [m] */
+  double step_time, average_speed; /* [s], [m/s] */
+  double peak_abs_u, peak_abs_torque; /* controller's u and the applied torque [N m] */
+  double min_normal_force, max_friction_ratio, min_foot_y;
+  double impulse[2], impulse_friction_ratio, liftoff_vy;
+  double complete;             /* 1: the step began at an impact */
+  double slip_ticks, impact_slip;
+  /* the high level when the step closed (NaN with an external high level) */
+  double v_desired, v_recommended, pace, torso, step_length_c, psi, alpha1, alpha2;
+  double saturated, out_of_range, disturbed;
+} rabbit_walk_step;
+
+/* Output buffers of rabbit_walk_run; the counts say how many entries are filled. */
+typedef struct {
+  rabbit_walk_sample* samples;
+  long samples_cap, n_samples;
+  rabbit_walk_step* steps;
+  long steps_cap, n_steps;
+  int stop_each_step;
+} rabbit_walk_output;
+
+typedef int (*rabbit_walk_fn)(const double** arg, double** res, long long int* iw, double* w,
+                              int mem);
+
+typedef struct {
+  rabbit_walk_fn step, step1, u_io, monitor, hzd, speed, margins, speed_char, characterize,
+      family, family_beta;
+} rabbit_walk_api;
+
+/* Generated functions whose calls a walker counts (rabbit_walk_calls; names:
+ * rabbit_walk_call_name): step, u_io, monitor, hzd, speed, margins, speed_char,
+ * characterize, family, family_beta, impact_map, mass_matrix. */
+#define RABBIT_WALK_N_CALLS 12
+
+typedef struct {
+  double foot_p[2], foot_v[2], grf[2], hip[2], y[RABBIT_NU], dy[RABBIT_NU], S_L[RABBIT_NU];
+  double V_L;
+} rabbit_walk_monitor;
+
+typedef struct {
+  double peak_abs_u, peak_abs_torque, min_normal_force, max_friction_ratio, min_foot_y;
+  long slip_ticks;
+} rabbit_walk_stats;
+
+typedef struct {
+  rabbit_walk_config cfg;
+  rabbit_walk_api api;
+  int M, nb, nk, n_chart;
+  double gains[RABBIT_N_GAINS], opts[RABBIT_N_OPTS];
+  /* ---- plant and low level */
+  double t0;                   /* origin of the tick grid t0 + k dt */
+  long k;                      /* ticks since t0 */
+  double t;
+  double x[RABBIT_NX];
+  rabbit_walk_monitor mon;
+  double beta[RABBIT_WALK_NB_MAX], dbeta[RABBIT_WALK_NB_MAX], tau[RABBIT_NU]; /* command */
+  int step, complete, impacted, done;
+  double t_step_start;
+  long n_records;              /* steps closed since init */
+  rabbit_walk_stats stats;
+  rabbit_walk_step pending;    /* the plant part of the last closed step */
+  int sample_due;              /* the sample at t is not written yet */
+  int awaiting;                /* external: RABBIT_WALK_UPDATE returned, not yet resumed */
+  long ticks;                  /* control ticks run (counting partial ones) */
+  long calls[RABBIT_WALK_N_CALLS]; /* generated calls by function (a tick profile) */
+  int fall_cause;
+  double fall_time;
+  int fall_step;
+  char fall_detail[RABBIT_WALK_DETAIL];
+  /* ---- high level */
+  double kc[RABBIT_WALK_NK];   /* the law's knobs (beta_c of the paper) */
+  double integral, speed, jac[RABBIT_WALK_NK];
+  int saturated, pinned;
+  long saturation_events;
+  double alpha[2], alpha_nom[2];
+  double psi, e_prev, rate, dpsi;
+  int has_prev, u_psi;
+  double sh_v1, sh_dv1, sh_v, sh_dv;   /* shaped demand */
+  double ref_v, ref_dv;                /* limited reference */
+  double kf[RABBIT_WALK_NK], dkf[RABBIT_WALK_NK]; /* knob follower */
+  double k_cmd[RABBIT_WALK_NK], k_from[RABBIT_WALK_NK];
+  double beta_now[RABBIT_WALK_NB_MAX];
+  double v_walked;
+  int has_walked, has_last;
+  double last_t, last_x, last_vx, last_t_start;
+  long hl_k;
+  int every;
+  double period, t_pred, lag;
+  int step_saturated, step_disturbed, step_out_of_range;
+  double log_psi, log_alpha[2], log_v_des, log_y_norm; /* this tick's controller values */
+  /* one set of work arrays for every generated call (the calls are sequential) */
+  const double* arg[RABBIT_SZ_ARG_MAX];
+  double* res[RABBIT_SZ_RES_MAX];
+  long long int iw[RABBIT_SZ_IW_MAX + 1];
+  double w[RABBIT_SZ_W_MAX];
+} rabbit_walk;
+
+/* The defaults of rabbit.scenario (paper gains, eps 0.1, dt 1 ms, the high-level and
+ * critic defaults); knob map, start knobs, reachable range and demand are the caller's. */
+void rabbit_walk_default_config(rabbit_walk_config* cfg);
+
+/* Check cfg, bind the generated functions of degree cfg->M, and start: at x0 (14 values)
+ * if given, else on the periodic orbit of the start gait beta(k0) (post-impact state,
+ * u = u_io so that S_L = 0). With an external high level the start command is
+ * beta = cfg->beta_nom, dbeta = 0, and x0 is required. Returns 0 or a RABBIT_WALK_ERR_*
+ * (explained by rabbit_walk_fall's detail). */
+int rabbit_walk_init(rabbit_walk* w, const rabbit_walk_config* cfg, const double* x0);
+
+/* Start again at (t, x) with the command beta, dbeta (tau_dist = 0), in step `step` begun
+ * at t_step_start (complete: it began at an impact); the tick grid restarts at t. */
+int rabbit_walk_set_state(rabbit_walk* w, double t, const double* x, const double* beta,
+                          const double* dbeta, int step, double t_step_start, int complete);
+
+/* Run until the walker has closed n_steps steps since init (n_steps < 0: no limit), t_end,
+ * a fall, a full buffer, or (stop_each_step) a step's end. Returns RABBIT_WALK_*. */
+int rabbit_walk_run(rabbit_walk* w, long n_steps, double t_end, rabbit_walk_output* out);
+
+/* External high level: the command over the next period (beta, dbeta: nb doubles; tau:
+ * RABBIT_NU doubles; NULL keeps a part). */
+void rabbit_walk_command(rabbit_walk* w, const double* beta, const double* dbeta,
+                         const double* tau);
+
+/* Where the walker is: time, state, the command over the next tick, step, its start, whether
+ * it began at an impact, and the control ticks run (any pointer may be NULL). */
+void rabbit_walk_get_state(const rabbit_walk* w, double* t, double* x, double* beta,
+                           double* dbeta, double* tau, int* step, double* t_step_start,
+                           int* complete, long* ticks);
+
+/* The fall (RABBIT_WALK_FALL_*, 0: none), with its time, step and explanation; after an
+ * error of rabbit_walk_init, *detail explains the error. */
+int rabbit_walk_fall(const rabbit_walk* w, double* time, int* step, const char** detail);
+
+/* The current state as a sample (controller fields: the last tick's values). */
+void rabbit_walk_peek(const rabbit_walk* w, rabbit_walk_sample* s);
+
+/* The knob map: beta(k) (nb doubles), F and dF/dk (nk) at k, and the validity verdict
+ * (knob domain and orbit margins): 1 valid, 0 not, < 0 an error. */
+int rabbit_walk_knobs(rabbit_walk* w, const double* k, double* beta, double* F, double* dF);
+int rabbit_walk_valid(rabbit_walk* w, const double* k);
+
+/* Fixed point of the HZD of beta: step_time [s] and delta2 (either may be NULL). */
+int rabbit_walk_hzd(rabbit_walk* w, const double* beta, double* step_time, double* delta2);
+
+/* Impact time s* in (0, h] from (x, beta, dbeta, tau) with foot_y(x(s*)) = 0, given the
+ * foot heights g0 > 0 at s = 0 and g1 <= 0 at s = h (Brent's method, as scipy's brentq). */
+int rabbit_walk_locate_impact(rabbit_walk* w, const double* x, double h, double g0, double g1,
+                              double* s);
+
+/* The critic alone (eq. 31-32): advance the walker's critic by dt for the error norm
+ * e_psi = ||(y, dy)||; psi and alpha[2] out (either may be NULL). */
+void rabbit_walk_critic(rabbit_walk* w, double e_psi, double dt, double* psi, double* alpha);
+
+/* The critically damped second-order follower of the high level, one exact step of
+ * v'' = (target - v) / tau^2 - 2 v' / tau over dt. */
+void rabbit_walk_follow(double* v, double* dv, double target, double tau, double dt);
+
+/* Calls of each generated function since init: counts[RABBIT_WALK_N_CALLS]; returns
+ * RABBIT_WALK_N_CALLS. rabbit_walk_call_name(i): the name of entry i (NULL out of range). */
+int rabbit_walk_calls(const rabbit_walk* w, long* counts);
+const char* rabbit_walk_call_name(int i);
+
+const char* rabbit_walk_strerror(int code);
+const char* rabbit_walk_fall_name(int cause);
+
+/* Field tables of the double-only structs: which = 0 config, 1 sample, 2 step. Entry i
+ * (0 .. count - 1) gives its name, offset (in doubles) and length; returns the number of
+ * fields, or -1 when i or which is out of range. sizes: sizeof of each struct in doubles. */
+int rabbit_walk_fields(int which, int i, const char** name, long* offset, long* length);
+long rabbit_walk_struct_doubles(int which);
+size_t rabbit_walk_sizeof(void);
+
+#endif /* RABBIT_WALK_H */

@@ -1,0 +1,131 @@
+"""One closed-loop run for a study trial, with everything that does not change between
+trials (the gait family, its knob map, the reachable speed range, the C core) loaded once
+per process and kept.
+
+`run(scenario, steps)` walks a `rabbit.scenario.Scenario` in the generated C core exactly
+as `rabbit.simulate.simulate` does (same configuration of the core), but without the files,
+figures, progress lines and provenance of a single run, and returns a small `Outcome`: the
+fall (if any), the per-step walked and demanded speeds, peak torque and friction ratio.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..scenario import HighLevel, Scenario
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a study needs from one run.
+
+    fell: the run ended in a fall; fall_cause, fall_step, fall_time, fall_detail describe
+    it ("" / -1 / nan when it did not fall). v_actual, v_desired: walked and demanded
+    average speed [m/s] of each completed step; disturbed: 1 where a disturbance pulse
+    acted in the step. peak_abs_u [N m]: largest |u| of the
+    controller at the control ticks of the whole run (the falling step too; the plant
+    applies u clipped to +-torque_limit, so the applied peak is min(peak_abs_u, limit));
+    max_friction_ratio: largest |F_x| / F_y of the stance foot over the completed steps (as
+    in a run's summary.json).
+    """
+
+    fell: bool
+    fall_cause: str
+    fall_step: int
+    fall_time: float
+    fall_detail: str
+    v_actual: tuple[float, ...]
+    v_desired: tuple[float, ...]
+    disturbed: tuple[int, ...]
+    peak_abs_u: float
+    max_friction_ratio: float
+
+    @property
+    def steps_completed(self) -> int:
+        return len(self.v_actual)
+
+
+@functools.lru_cache(maxsize=8)
+def gait(name: str):
+    """The gait or gait family `name` (rabbit.gait.load_gait), loaded once per process."""
+    from ..gait import load_gait
+
+    return load_gait(name)
+
+
+@functools.lru_cache(maxsize=32)
+def knobs_and_range(gait_name: str, high_level: HighLevel, active: tuple[str, ...]):
+    """(knob map, reachable speed range) of a gait under high-level settings, once per
+    process (the range is a march along the valid region: tens of milliseconds)."""
+    from ..gait.family import GaitFamily
+    from ..knobs import knob_map
+    from ..reachable import reachable_range
+    from ..scenario import ScenarioError
+
+    g = gait(gait_name)
+    knobs = knob_map(g, high_level)
+    if "pace" in active and not isinstance(g, GaitFamily):
+        raise ScenarioError(
+            f"the knob 'pace' needs a gait family, but '{g.name}' is a single gait; use the "
+            "gait 'family' or knobs from ('torso', 'step_length')"
+        )
+    return knobs, reachable_range(knobs, active, high_level)
+
+
+@functools.lru_cache(maxsize=8)
+def core(gait_name: str):
+    """The C core (rabbit.walk.Core) of the gait's generated library, once per process."""
+    from ..walk import Core
+
+    return Core.of(gait(gait_name).library)
+
+
+def warm(gait_name: str = "family", high_level: HighLevel | None = None, active=("pace",)):
+    """Load the gait, its knob map, reachable range and the C core into this process."""
+    core(gait_name)
+    knobs_and_range(gait_name, high_level or HighLevel(), tuple(active))
+
+
+def run(sc: Scenario, steps: int) -> Outcome:
+    """Walk scenario `sc` for `steps` steps (or to a fall) in the C core; the outcome."""
+    from .. import walk_config
+    from ..hybrid import FLBSGains, HybridOptions
+    from ..walk import Walker
+
+    g = gait(sc.gait)
+    knobs, reachable = knobs_and_range(sc.gait, sc.high_level, tuple(sc.knobs))
+    ll = sc.low_level
+    options = HybridOptions(
+        dt=ll.dt,
+        substeps=ll.substeps,
+        eps=ll.eps,
+        reinit_u_at_impact=ll.reinit_u_at_impact,
+        gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
+        torque_limit=sc.plant.saturation,
+        friction=sc.plant.friction,
+        contact=sc.plant.contact,
+    )
+    cfg = walk_config.scenario(core(sc.gait), sc, knobs, options, reachable)
+    out = Walker(g.library, cfg).run(int(steps))
+    rows = out.steps
+    f = out.fall
+
+    samples = out.samples
+    u = np.asarray(samples["x"]).reshape(len(samples), -1)[:, 10:14] if len(samples) else None
+
+    return Outcome(
+        fell=f is not None,
+        fall_cause=f.cause if f is not None else "",
+        fall_step=int(f.step) if f is not None else -1,
+        fall_time=float(f.time) if f is not None else math.nan,
+        fall_detail=f.detail if f is not None else "",
+        v_actual=tuple(float(v) for v in rows["average_speed"]),
+        v_desired=tuple(float(v) for v in rows["v_desired"]),
+        disturbed=tuple(int(v == 1.0) for v in rows["disturbed"]),
+        peak_abs_u=float(np.abs(u).max()) if u is not None else math.nan,
+        max_friction_ratio=float(rows["max_friction_ratio"].max()) if len(rows) else math.nan,
+    )

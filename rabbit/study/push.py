@@ -1,0 +1,247 @@
+"""Study kind `push`: joint-torque pulses of random phase and stratified magnitude.
+
+Trial i walks the base scenario (paper-step's controller: the default gait family, the pace
+knob) at a constant demand of `speed` (1.0 m/s) on the plant held to physics (torque limit
+150 N m, friction mu 0.7, strict contact: leaving the friction cone is a fall, `slip`).
+In step `first_step` (3) a pulse of `magnitude` N m acts on the joints with weights
+`joints` (all four, 1) for `share` (0.2) of the step's predicted duration, starting at
+`phase` of it; the run goes on to `steps` (10) steps in all, or to a fall.
+
+Magnitude: the class centre `magnitudes[i % len(magnitudes)]` (a stratified design: every
+class gets the same number of trials, +-1; the magnitude is the class centre exactly, so
+the 100 N m class is the paper's +100 N m x 20 % profile). Phase: uniform in [0, 1) from
+the trial's own random generator (rabbit.study.kinds.trial_rng).
+
+The pulse acts only within its step: one that starts late is cut at the impact, and one
+whose start comes after the impact does not act (column pulse_acted = 0).
+
+The row: trial, seed (the trial's 64-bit seed), class and magnitude [N m], phase,
+pulse_acted (1: the pulse acted in its step; -1: unknown, the core failed), survived
+(1: walked all steps), fall_cause, fall_step, fall_time [s], steps_completed, speed_error
+[m/s] (survivors: mean |v_actual - v_desired| over the last `tail` (3) steps; empty for a
+fall), peak_speed_error [m/s] (largest |v_actual - v_desired| from the pulse's step on),
+final_speed [m/s] (the last completed step's walked speed), peak_abs_u [N m] (the
+controller's u, whole run), peak_abs_torque [N m] (applied: min(peak_abs_u, torque_limit)),
+max_friction_ratio (stance |F_x| / F_y over the completed steps; a `slip` fall is the tick
+that exceeded mu), fall_detail (the core's description of the fall).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, replace
+
+from ..scenario import Demand, Disturbance, load_scenario
+from . import closed_loop
+from .kinds import Kind, trial_rng, trial_seed
+
+PAPER_MAGNITUDE = 100.0
+"""The paper's disturbance (section 6): +100 N m on every joint for 20 % of a step."""
+
+MAGNITUDES = (0, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 125, 150, 200, 250)
+"""Default magnitude classes [N m]: 10 N m apart up to the paper's 100, coarser above."""
+
+
+@dataclass(frozen=True)
+class PushParams:
+    """Parameters of a push study (module doc): base scenario and gait, demand speed
+    [m/s], the pulse (magnitudes [N m], joints weights, share of a step, first_step), the
+    run (steps, tail steps of the speed error) and the plant (torque_limit [N m], friction
+    mu, contact "strict" or "report")."""
+
+    scenario: str = "paper-step"
+    gait: str = "family"
+    knobs: tuple[str, ...] = ("pace",)
+    speed: float = 1.0
+    magnitudes: tuple[float, ...] = tuple(float(m) for m in MAGNITUDES)
+    joints: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
+    share: float = 0.2
+    first_step: int = 3
+    steps: int = 10
+    tail: int = 3
+    torque_limit: float = 150.0
+    friction: float = 0.7
+    contact: str = "strict"
+
+
+COLUMNS = (
+    "trial",
+    "seed",
+    "class",
+    "magnitude",
+    "phase",
+    "pulse_acted",
+    "survived",
+    "fall_cause",
+    "fall_step",
+    "fall_time",
+    "steps_completed",
+    "speed_error",
+    "peak_speed_error",
+    "final_speed",
+    "peak_abs_u",
+    "peak_abs_torque",
+    "max_friction_ratio",
+    "fall_detail",
+)
+
+
+def check(p: PushParams) -> None:
+    """ValueError when the parameters cannot make a push study."""
+    if not p.magnitudes:
+        raise ValueError("push: give at least one magnitude class")
+    if p.steps <= p.first_step:
+        raise ValueError(
+            f"--steps {p.steps}: the pulse acts in step {p.first_step}, so a push trial needs "
+            f"more than {p.first_step} steps; give --steps {p.first_step + 4} or more"
+        )
+    if not 1 <= p.tail <= p.steps - p.first_step - 1:
+        raise ValueError(
+            f"push: tail = {p.tail} steps of speed error must fit after the pulse's step "
+            f"({p.steps - p.first_step - 1} steps); give more --steps"
+        )
+
+
+@functools.lru_cache(maxsize=8)
+def _base(p: PushParams):
+    """The trial scenario without its pulse (once per process and parameter set)."""
+    sc = load_scenario(p.scenario)
+    return replace(
+        sc,
+        name=f"{sc.name}/push",
+        gait=p.gait,
+        knobs=tuple(p.knobs),
+        demand=Demand(kind="steps", initial=float(p.speed)),
+        plant=replace(
+            sc.plant, torque_limit=p.torque_limit, friction=p.friction, contact=p.contact
+        ),
+        disturbance=None,
+    )
+
+
+def scenario(p: PushParams, magnitude: float, phase: float):
+    """The scenario of one push: the base with its pulse."""
+    return replace(
+        _base(p),
+        disturbance=Disturbance(
+            amplitude=float(magnitude),
+            joints=tuple(p.joints),
+            share=float(p.share),
+            first_step=int(p.first_step),
+            phase=float(phase),
+            n_steps=1,
+        ),
+    )
+
+
+def warm(p: PushParams) -> None:
+    """Load the gait family, knob map, reachable range and C core of the study."""
+    sc = _base(p)
+    closed_loop.warm(sc.gait, sc.high_level, sc.knobs)
+
+
+def trial(p: PushParams, index: int, seed: int) -> dict:
+    """Trial `index` of a push study with seed `seed` (module doc): its row."""
+    from ..walk import WalkError
+
+    magnitude = float(p.magnitudes[index % len(p.magnitudes)])
+    phase = float(trial_rng(seed, index).random())
+    row = {
+        "trial": index,
+        "seed": trial_seed(seed, index),
+        "class": magnitude,
+        "magnitude": magnitude,
+        "phase": phase,
+    }
+    try:
+        o = closed_loop.run(scenario(p, magnitude, phase), p.steps)
+    except WalkError as exc:  # a numerical failure of the core: recorded, not fatal
+        return {
+            **row,
+            "pulse_acted": -1,
+            "survived": 0,
+            "fall_cause": "error",
+            "fall_step": -1,
+            "fall_time": math.nan,
+            "steps_completed": 0,
+            "speed_error": math.nan,
+            "peak_speed_error": math.nan,
+            "final_speed": math.nan,
+            "peak_abs_u": math.nan,
+            "peak_abs_torque": math.nan,
+            "max_friction_ratio": math.nan,
+            "fall_detail": str(exc),
+        }
+    errors = [abs(a - d) for a, d in zip(o.v_actual, o.v_desired)]
+    survived = not o.fell and o.steps_completed >= p.steps
+    after = errors[p.first_step :]
+    if o.steps_completed > p.first_step:
+        acted = o.disturbed[p.first_step]
+    else:  # the fall came in the pulse's step, which walked its orbit until the pulse
+        acted = int(magnitude != 0.0)
+    return {
+        **row,
+        "pulse_acted": acted,
+        "survived": int(survived),
+        "fall_cause": o.fall_cause,
+        "fall_step": o.fall_step,
+        "fall_time": o.fall_time,
+        "steps_completed": o.steps_completed,
+        "speed_error": sum(errors[-p.tail :]) / p.tail if survived else math.nan,
+        "peak_speed_error": max(after) if after else math.nan,
+        "final_speed": o.v_actual[-1] if o.v_actual else math.nan,
+        "peak_abs_u": o.peak_abs_u,
+        "peak_abs_torque": min(o.peak_abs_u, p.torque_limit)
+        if p.torque_limit > 0
+        else o.peak_abs_u,
+        "max_friction_ratio": o.max_friction_ratio,
+        "fall_detail": o.fall_detail,
+    }
+
+
+def extra(rows: list[dict], p: PushParams) -> dict:
+    """summary.json's `paper_profile`: survival of the +100 N m x 20 % pulse at a random
+    phase (the 100 N m class; no trials when the study has no such class), and
+    `pulses_not_acted`: the trials whose pulse started after the impact."""
+    from .stats import wilson_interval
+
+    hit = [r for r in rows if float(r["class"]) == PAPER_MAGNITUDE]
+    k, n = sum(int(r["survived"]) for r in hit), len(hit)
+    lo, hi = wilson_interval(k, n)
+    missed = [r for r in rows if float(r["magnitude"]) != 0.0 and int(r["pulse_acted"]) == 0]
+    return {
+        "pulses_not_acted": {
+            "trials": len(missed),
+            "note": "pulses of nonzero magnitude whose start came after the step's impact "
+            "(phase near 1): they did not act, and their trials count as survivals",
+        },
+        "paper_profile": {
+            "magnitude": PAPER_MAGNITUDE,
+            "share": p.share,
+            "joints": list(p.joints),
+            "phase": "uniform in [0, 1)",
+            "trials": n,
+            "survived": k,
+            "survival_rate": k / n if n else math.nan,
+            "ci95": [lo, hi],
+            "in_study": float(PAPER_MAGNITUDE) in [float(m) for m in p.magnitudes] and n > 0,
+        },
+    }
+
+
+KIND = Kind(
+    name="push",
+    description=(
+        "joint-torque pulses (all four joints, 20 % of one step) at a random phase and "
+        "stratified magnitude on the default gait family at 1.0 m/s, strict contact"
+    ),
+    defaults=PushParams(),
+    trial=trial,
+    columns=COLUMNS,
+    x_label="pulse magnitude",
+    x_unit="N m",
+    check=check,
+    warm=warm,
+    extra=extra,
+)

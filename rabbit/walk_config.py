@@ -1,0 +1,168 @@
+"""The C core's configuration (rabbit_walk_config) from the Python objects that describe a run:
+`HybridOptions` (low level and plant), a `Scenario` (high level, critic, demand, disturbance)
+and a knob map (a single gait or a gait family). One place maps every field, so Python, the
+exported scenario file and the C example run the very same configuration.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .gait import Limits
+from .knobs import FamilyKnobs, KnobMap
+from .results import REACH_TOL
+from .scenario import Scenario
+from .walk import (
+    DEMAND_SINE,
+    DEMAND_STEPS,
+    HL_EXTERNAL,
+    HL_INTERNAL,
+    KNOBS_FAMILY,
+    KNOBS_GAIT,
+    Config,
+    Core,
+)
+
+if TYPE_CHECKING:
+    from .hybrid import HybridOptions
+
+REFERENCE_TAU = 0.1
+"""Time constant [s] with which the limited reference returns to the shaped demand."""
+
+SHAPING_DELAY = 4.0
+"""Group delay of the demand shaping at low frequency, in units of demand_filter: each of
+the two cascaded critically damped stages delays a slow signal by 2 tau. The lead adds it
+back, so a smooth demand (a sine) is not delayed by the shaping meant for steps."""
+
+
+def low_level(cfg: Config, M: int, o: HybridOptions) -> Config:
+    """The low level, falls and plant of HybridOptions."""
+    cfg["M"] = M
+    cfg["dt"] = o.dt
+    cfg["substeps"] = o.substeps
+    cfg["eps"] = o.eps
+    cfg["gains"] = o.gains.as_vector()
+    cfg["reinit_u"] = 1.0 if o.reinit_u_at_impact else 0.0
+    cfg["event_tol"] = o.event_tol
+    cfg["torque_limit"] = o.torque_limit if o.torque_limit is not None else 0.0
+    cfg["hip_min"] = o.hip_min
+    cfg["theta_dot_min"] = o.theta_dot_min
+    cfg["normal_force_min"] = o.normal_force_min
+    cfg["max_step_time"] = o.max_step_time
+    cfg["scuff_depth"] = o.scuff_depth
+    cfg["friction"] = o.friction if o.friction is not None else 0.0
+    cfg["contact_strict"] = 1.0 if o.contact == "strict" else 0.0
+    cfg["record"] = 1.0 if o.record_trajectory else 0.0
+    return cfg
+
+
+def external(core: Core, M: int, o: HybridOptions, beta, every: int | None) -> Config:
+    """A low level commanded from outside (beta, dbeta, tau_dist) every `every` ticks
+    (None: once, at the start)."""
+    cfg = low_level(Config(core), M, o)
+    cfg["high_level"] = HL_EXTERNAL
+    cfg["knob_map"] = KNOBS_GAIT
+    cfg["beta_nom"] = np.asarray(beta, dtype=float)
+    cfg["update_period"] = o.dt * (every if every is not None else 2**30)
+    return cfg
+
+
+def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachable: dict) -> Config:
+    """The whole closed loop of a scenario on a knob map, high level in C."""
+    unknown = [k for k in sc.knobs if k not in knobs.names]
+    if unknown:
+        raise ValueError(f"knobs {unknown} not available; this gait has {knobs.names}")
+    cfg = low_level(Config(core), knobs.M, o)
+    hp, cr, d = sc.high_level, sc.critic, sc.disturbance
+    cfg["high_level"] = HL_INTERNAL
+    cfg["active"] = [1.0 if n in sc.knobs else 0.0 for n in knobs.names]
+    cfg["k0"] = knobs.start()
+    cfg["knob_scales"] = knobs.scales
+    cfg["torso_bounds"] = hp.torso_bounds
+    cfg["step_bounds"] = hp.step_bounds
+    cfg["limits"] = Limits().as_array()
+    if isinstance(knobs, FamilyKnobs):
+        fam = knobs.family
+        pp = fam._interp
+        cfg["knob_map"] = KNOBS_FAMILY
+        cfg["family_n_chart"] = pp.c.shape[2]
+        cfg["family_n_segments"] = pp.c.shape[1]
+        cfg["family_knees"] = fam.knees
+        cfg["family_breaks"] = pp.x
+        cfg["family_coeffs"] = np.ascontiguousarray(pp.c).ravel()
+        if "pace_min" in reachable:
+            cfg["valid_pace"] = (reachable["pace_min"], reachable["pace_max"])
+    else:
+        cfg["knob_map"] = KNOBS_GAIT
+        cfg["beta_nom"] = knobs.gait.beta
+    cfg["update_period"] = hp.update_period
+    cfg["alpha1"], cfg["alpha2"] = hp.alpha1, hp.alpha2
+    cfg["saturation_bisections"] = hp.saturation_bisections
+    cfg["demand_filter"] = hp.demand_filter
+    cfg["knob_filter"] = hp.knob_filter
+    cfg["speed_tube"] = hp.speed_tube
+    cfg["impact_window"] = hp.impact_window
+    cfg["max_rate"] = hp.max_rate
+    cfg["reference_tau"] = REFERENCE_TAU
+    cfg["lead"] = hp.lead
+    cfg["shaping_delay"] = SHAPING_DELAY
+    cfg["integral_band"] = hp.integral_band
+    cfg["speed_min"], cfg["speed_max"] = reachable["speed_min"], reachable["speed_max"]
+    cfg["reach_tol"] = REACH_TOL
+    cfg["critic_enabled"] = 1.0 if cr.enabled else 0.0
+    for name in (
+        "E_max",
+        "rate_band",
+        "error_floor",
+        "filter_time",
+        "delta_l",
+        "delta_m",
+        "decrease",
+        "increase",
+        "alpha_min",
+    ):
+        cfg[name] = getattr(cr, name)
+    dm = sc.demand
+    cfg["demand_kind"] = DEMAND_SINE if dm.kind == "sine" else DEMAND_STEPS
+    cfg["demand_initial"] = dm.initial
+    cfg["demand_n_changes"] = len(dm.changes)
+    if dm.changes:
+        cfg["demand_changes"] = np.array(dm.changes, dtype=float).ravel()
+    cfg["demand_mean"], cfg["demand_amplitude"] = dm.mean, dm.amplitude
+    cfg["demand_period"] = dm.period
+    if d is not None:
+        cfg["dist_amplitude"] = d.amplitude
+        cfg["dist_joints"] = d.joints
+        cfg["dist_share"] = d.share
+        cfg["dist_phase"] = d.phase
+        cfg["dist_first_step"] = d.first_step
+        cfg["dist_n_steps"] = d.n_steps
+    else:
+        cfg["dist_amplitude"] = 0.0
+    return cfg
+
+
+def export_text(cfg: Config, header: list[str]) -> str:
+    """The configuration as text for the C example: '#' comment lines, then one line per
+    field, `name v1 v2 ...`, each value written exactly (repr: 17 significant digits)."""
+    lines = [f"# {h}" for h in header]
+    for name, value in cfg.items():
+        values = np.atleast_1d(value)
+        if name == "family_coeffs":
+            n = int(cfg["family_n_chart"]) * int(cfg["family_n_segments"]) * 4
+            values = values[:n]
+        elif name == "demand_changes":
+            values = values[: 2 * int(cfg["demand_n_changes"])]
+        lines.append(" ".join([name, *(_exact(float(v)) for v in values)]))
+    return "\n".join(lines) + "\n"
+
+
+def _exact(v: float) -> str:
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    if math.isnan(v):
+        return "nan"
+    return repr(v)

@@ -1,0 +1,123 @@
+"""The C core's binding (rabbit.walk): self-described layouts, clear errors, walkers in
+threads, the research hook and the exported configuration."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from conftest import requires_gcc
+
+from rabbit import walk_config
+from rabbit.gait import load_gait
+from rabbit.hybrid import HybridOptions
+from rabbit.knobs import knob_map
+from rabbit.reachable import reachable_range
+from rabbit.scenario import Demand, Scenario, load_scenario
+from rabbit.simulate import simulate
+from rabbit.walk import Config, Core, Walker, WalkError
+
+pytestmark = requires_gcc
+
+
+@pytest.fixture(scope="module")
+def family():
+    return load_gait("family")
+
+
+@pytest.fixture(scope="module")
+def core(family):
+    return Core.of(family.library)
+
+
+def _config(core, family, v=1.2, **kw):
+    sc = Scenario(name="t", knobs=("pace",), demand=Demand(initial=v), **kw)
+    knobs = knob_map(family, sc.high_level)
+    reach = reachable_range(knobs, sc.knobs, sc.high_level)
+    opts = HybridOptions(torque_limit=150.0, friction=0.7)
+    return walk_config.scenario(core, sc, knobs, opts, reach)
+
+
+def test_layouts_come_from_the_c_core(core):
+    cfg, sample, step = core.layouts
+    assert {"dt", "gains", "family_coeffs", "valid_pace"} <= set(cfg.fields)
+    assert cfg.fields["gains"][1] == 16
+    assert sample.fields["x"][1] == 14 and core.sample_dtype.itemsize == 8 * sample.size
+    assert {"t_impact", "average_speed", "saturated", "alpha1"} <= set(step.fields)
+
+
+def test_config_fields_are_named_and_checked(core):
+    cfg = Config(core)
+    assert cfg["dt"] == 1e-3 and cfg["torque_limit"] == 150.0
+    with pytest.raises(KeyError, match="no field 'dtt'"):
+        cfg["dtt"] = 1.0
+    with pytest.raises(ValueError, match="holds 2 values"):
+        cfg["torso_bounds"] = [1.0, 2.0, 3.0]
+
+
+def test_bad_configuration_is_refused_with_its_reason(core, family):
+    cfg = _config(core, family)
+    cfg["dt"] = -1.0
+    with pytest.raises(WalkError, match="dt must be > 0"):
+        Walker(family.library, cfg)
+    cfg = _config(core, family)
+    cfg["M"] = 4
+    with pytest.raises(WalkError, match="no generated functions for M = 4"):
+        Walker(family.library, cfg)
+
+
+def test_walkers_in_threads_equal_serial_runs(core, family):
+    """Each walker owns its struct and work arrays; ctypes releases the GIL in the C run."""
+    speeds = (0.8, 1.2, 1.5, 1.0)
+
+    def walk(v):
+        out = Walker(family.library, _config(core, family, v)).run(6)
+        return out.steps.copy(), out.samples.copy()
+
+    serial = [walk(v) for v in speeds]
+    results = [None] * len(speeds)
+
+    def job(i):
+        results[i] = walk(speeds[i])
+
+    threads = [threading.Thread(target=job, args=(i,)) for i in range(len(speeds))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for (s_steps, s_samples), (t_steps, t_samples) in zip(serial, results, strict=True):
+        assert s_steps.tobytes() == t_steps.tobytes()
+        assert s_samples.tobytes() == t_samples.tobytes()
+    assert serial[0][0]["average_speed"][-1] != serial[1][0]["average_speed"][-1]
+
+
+def test_research_hook_replaces_the_high_level(tmp_path):
+    """A Python high level every update period: here it holds the start gait and pushes
+    nothing; the robot walks the start gait's speed and the hook ran once per 10 ms."""
+    calls = []
+
+    def hold(tick, cmd):
+        calls.append(tick.t)
+        cmd.dbeta[...] = 0.0
+
+    sc = load_scenario("paper-step")
+    summary = simulate(sc, steps=4, progress=False, figures=False, high_level=hold)
+    assert not summary["fell"]
+    t = np.array(calls)
+    np.testing.assert_allclose(np.diff(t), 0.01, atol=1e-12)
+    assert len(calls) == pytest.approx(summary["simulated_time"] / 0.01, abs=1.5)
+    seg = summary["segments"][0]
+    assert seg["settled_speed"] == pytest.approx(1.0, abs=2e-3)
+
+
+def test_exported_configuration_reads_back_exactly(core, family, tmp_path):
+    cfg = _config(core, family)
+    text = walk_config.export_text(cfg, ["test"])
+    back = Config(core)
+    for line in text.splitlines():
+        if line.startswith("#"):
+            continue
+        name, *values = line.split()
+        back[name] = [float(v) for v in values]
+    assert back.array.tobytes() == cfg.array.tobytes()
