@@ -130,6 +130,7 @@ class FLBS:
         u_plant = ca.if_else(u_max > 0, ca.fmin(ca.fmax(u, -u_max), u_max), u)
         ddq = Dinv_B @ (u_plant + tau) - Dinv_h  # the plant: saturated u + tau_dist
         self.dx = ca.vertcat(dq, ddq, du)
+        self.du = du
 
         V = 0.5 * (ca.sumsqr(z1) + ca.sumsqr(z2) + ca.sumsqr(S))
         self.y, self.dy, self.ddy, self.S, self.V = y, dy, ddy, S, V
@@ -222,6 +223,13 @@ def add_control_functions(mod: CModule, M: int, p: ModelParams) -> None:
             ),
             ("dV", c.dV, "dV_L/dt along the actual vector field (tau_dist included), by AD"),
         ],
+    )
+    mod.add(
+        f"{pre}_du",
+        "The controller alone: du/dt of the dynamic FLBS law at x, computed with this "
+        "model's dynamics (for a plant whose dynamics differ: model mismatch).",
+        [xi, *common, optsi],
+        [("du", c.du, "du/dt [N m/s]")],
     )
     mod.add(
         f"{pre}_u_io",

@@ -15,7 +15,8 @@
 
 #define WALK_API_OF(M, FAMILY, FAMILY_BETA)                                             \
   {                                                                                   \
-    rabbit_control_m##M##_step, rabbit_control_m##M##_step1, rabbit_control_m##M##_u_io,   \
+    rabbit_control_m##M##_step, rabbit_control_m##M##_step1, rabbit_control_m##M##_du,     \
+        rabbit_control_m##M##_u_io,                                                     \
         rabbit_control_m##M##_monitor,                                                  \
         rabbit_gait_m##M##_hzd, rabbit_gait_m##M##_speed, rabbit_gait_m##M##_margins,   \
         rabbit_gait_m##M##_speed_char, rabbit_gait_m##M##_characterize, FAMILY,         \
@@ -75,7 +76,7 @@ static int find_api(int M, rabbit_walk_api* api) {
 
 static int call(rabbit_walk* w, rabbit_walk_fn f) {
   const rabbit_walk_api* a = &w->api;
-  const int i = f == a->step || f == a->step1 ? 0
+  const int i = f == a->step || f == a->step1 || f == a->du ? 0
                 : f == a->u_io ? 1
                 : f == a->monitor ? 2
                 : f == a->hzd ? 3
@@ -85,7 +86,7 @@ static int call(rabbit_walk* w, rabbit_walk_fn f) {
                 : f == a->characterize ? 7
                 : f == a->family ? 8
                 : f == a->family_beta ? 9
-                : f == rabbit_impact_map ? 10
+                : f == rabbit_impact_map || f == w->plant.impact_map ? 10
                 : 11;
   w->calls[i] += 1;
   return f(w->arg, w->res, w->iw, w->w, 0) == 0 ? 0 : RABBIT_WALK_ERR_CALL;
@@ -104,7 +105,7 @@ const char* rabbit_walk_call_name(int i) {
     case 8: return "family";
     case 9: return "family_beta";
     case 10: return "impact_map";
-    case 11: return "mass_matrix";
+    case 11: return "model";
     default: return NULL;
   }
 }
@@ -131,9 +132,60 @@ static void set_ctl_args(rabbit_walk* w, const double* x, const double* beta,
 
 /* rabbit_control_m<M>_step over h from x with (beta, dbeta, tau): x_next, beta_next and
  * the monitor at x_next (any output may be NULL). */
+static int observe(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                   rabbit_walk_monitor* m);
+
+/* dx/dt = (dq, plant ddq at the saturated u + tau, the controller's du/dt) at x, beta. */
+static int plant_dx(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                    double* dx) {
+  const double lim = w->cfg.torque_limit;
+  double u[RABBIT_NU];
+  int i, rc;
+  for (i = 0; i < RABBIT_NU; ++i)
+    u[i] = lim > 0.0 ? (x[10 + i] > lim ? lim : (x[10 + i] < -lim ? -lim : x[10 + i])) : x[10 + i];
+  w->arg[0] = x;
+  w->arg[1] = x + 5;
+  w->arg[2] = u;
+  w->arg[3] = w->tau;
+  clear_res(w, 1);
+  w->res[0] = dx + 5;
+  if ((rc = call(w, w->plant.forward_dynamics)) != 0) return rc;
+  w->arg[0] = x;
+  w->arg[1] = beta;
+  w->arg[2] = dbeta;
+  w->arg[3] = w->gains;
+  w->arg[4] = w->opts;
+  clear_res(w, 1);
+  w->res[0] = dx + 10;
+  if ((rc = call(w, w->api.du)) != 0) return rc;
+  memcpy(dx, x + 5, 5 * sizeof(double));
+  return 0;
+}
+
+/* Classical RK4 over h on a plant other than the model (the same scheme as the generated
+ * step: beta(t) = beta + dbeta t inside the step). */
+static int plant_step(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                      double h, double* x_next, double* beta_next, rabbit_walk_monitor* m) {
+  double k[4][RABBIT_NX], xs[RABBIT_NX], bs[RABBIT_WALK_NB_MAX], bn[RABBIT_WALK_NB_MAX];
+  const double c[4] = {0.0, 0.5, 0.5, 1.0};
+  int s, i, rc;
+  for (s = 0; s < 4; ++s) {
+    for (i = 0; i < RABBIT_NX; ++i) xs[i] = s == 0 ? x[i] : x[i] + c[s] * h * k[s - 1][i];
+    for (i = 0; i < w->nb; ++i) bs[i] = beta[i] + dbeta[i] * (c[s] * h);
+    if ((rc = plant_dx(w, xs, bs, dbeta, k[s])) != 0) return rc;
+  }
+  for (i = 0; i < RABBIT_NX; ++i)
+    xs[i] = x[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+  for (i = 0; i < w->nb; ++i) bn[i] = beta[i] + dbeta[i] * h;
+  if (x_next) memcpy(x_next, xs, sizeof xs);
+  if (beta_next) memcpy(beta_next, bn, (size_t)w->nb * sizeof(double));
+  return m ? observe(w, xs, bn, dbeta, m) : 0;
+}
+
 static int integrate(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
                      double h, double* x_next, double* beta_next, rabbit_walk_monitor* m) {
   const double n = w->cfg.substeps;
+  if (w->has_plant) return plant_step(w, x, beta, dbeta, h, x_next, beta_next, m);
   const int one = n == 1.0, o = one ? 2 : 3; /* step1 has no n input nor n_used output */
   set_ctl_args(w, x, beta, dbeta);
   w->arg[6] = &h;
@@ -167,6 +219,49 @@ static int monitor(rabbit_walk* w, const double* x, const double* beta, const do
   w->res[6] = m->S_L;
   w->res[7] = &m->V_L;
   return call(w, w->api.monitor);
+}
+
+/* The monitor at x: the controller's errors; on another plant, its foot, reaction, hip. */
+static int observe(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                   rabbit_walk_monitor* m) {
+  double ddq[5], points[10], u[RABBIT_NU];
+  const double lim = w->cfg.torque_limit;
+  int i, rc = monitor(w, x, beta, dbeta, m);
+  if (rc != 0 || !w->has_plant) return rc;
+  w->arg[0] = x;
+  w->arg[1] = x + 5;
+  clear_res(w, 2);
+  w->res[0] = m->foot_p;
+  w->res[1] = m->foot_v;
+  if ((rc = call(w, w->plant.swing_foot)) != 0) return rc;
+  for (i = 0; i < RABBIT_NU; ++i)
+    u[i] = lim > 0.0 ? (x[10 + i] > lim ? lim : (x[10 + i] < -lim ? -lim : x[10 + i])) : x[10 + i];
+  w->arg[2] = u;
+  w->arg[3] = w->tau;
+  clear_res(w, 1);
+  w->res[0] = ddq;
+  if ((rc = call(w, w->plant.forward_dynamics)) != 0) return rc;
+  w->arg[2] = ddq;
+  clear_res(w, 1);
+  w->res[0] = m->grf;
+  if ((rc = call(w, w->plant.stance_force)) != 0) return rc;
+  w->arg[0] = x;
+  clear_res(w, 2);
+  w->res[0] = points;
+  if ((rc = call(w, w->plant.kinematics)) != 0) return rc;
+  m->hip[0] = points[2]; /* points (2 x 5, column-major): knee_st, hip, head, ... */
+  m->hip[1] = points[3];
+  return 0;
+}
+
+void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant) {
+  w->has_plant = plant != NULL && plant->forward_dynamics != NULL;
+  w->plant.forward_dynamics = w->has_plant ? plant->forward_dynamics : rabbit_forward_dynamics;
+  w->plant.stance_force = w->has_plant && plant->stance_force ? plant->stance_force : rabbit_stance_force;
+  w->plant.swing_foot = w->has_plant && plant->swing_foot ? plant->swing_foot : rabbit_swing_foot;
+  w->plant.kinematics = w->has_plant && plant->kinematics ? plant->kinematics : rabbit_kinematics;
+  w->plant.impact_map = w->has_plant && plant->impact_map ? plant->impact_map : rabbit_impact_map;
+  observe(w, w->x, w->beta, w->dbeta, &w->mon);
 }
 
 static int u_io(rabbit_walk* w, const double* q, const double* dq, const double* beta,
@@ -646,7 +741,7 @@ static double sign(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); }
  * knobs, then (two or more active) each active knob alone; cut to the valid region. */
 static int law_update(rabbit_walk* w, double v_des, double dv_des, double dt) {
   const rabbit_walk_config* g = &w->cfg;
-  const double e = w->speed - v_des;
+  const double e = w->speed - (g->feedback != 0.0 ? w->bias : 0.0) - v_des;
   const double s_h = e + w->alpha[0] * w->integral;
   const double demand = dv_des - w->alpha[0] * e - w->alpha[1] * s_h;
   double fraction = 0.0, best[RABBIT_WALK_NK] = {0.0, 0.0, 0.0}, step[RABBIT_WALK_NK], f;
@@ -787,6 +882,12 @@ static int close_step(rabbit_walk* w, double t_imp, rabbit_walk_step* r) {
       w->has_walked = 1;
     }
   }
+  /* measured feedback: the walked speed of a steady step corrects the model's F */
+  if (g->feedback != 0.0 && w->has_walked && w->has_F_closed &&
+      fabs(w->speed - w->F_closed) < g->feedback_steady)
+    w->bias += g->feedback_gain * ((w->speed - w->v_walked) - w->bias);
+  w->F_closed = w->speed;
+  w->has_F_closed = 1;
   knob_physical(w, w->kc, phys);
   r->v_desired = demand_of_step(g, (int)r->index);
   r->v_recommended = w->speed;
@@ -835,6 +936,7 @@ static void fill_sample(const rabbit_walk* w, rabbit_walk_sample* s) {
   s->alpha[1] = internal ? w->log_alpha[1] : NAN;
   s->v_desired = internal ? w->log_v_des : NAN;
   s->v_reference = internal ? w->ref_v : NAN;
+  s->bias = internal ? w->bias : NAN;
   s->integral = internal ? w->integral : NAN;
   memcpy(s->tau, w->tau, sizeof s->tau);
   s->y_norm = internal ? w->log_y_norm : NAN;
@@ -877,7 +979,7 @@ static int impact(rabbit_walk* w, double t_imp, const double* xm, const double* 
   w->res[1] = x_plus + 5;
   w->res[2] = impulse;
   w->res[3] = liftoff;
-  if ((*rc = call(w, rabbit_impact_map)) != 0) return 0;
+  if ((*rc = call(w, w->plant.impact_map)) != 0) return 0;
   if (w->cfg.reinit_u != 0.0) {
     if ((*rc = u_io(w, x_plus, x_plus + 5, beta_m, w->dbeta, x_plus + 10)) != 0) return 0;
   } else {
@@ -957,7 +1059,7 @@ static int tick(rabbit_walk* w, double h, long n_steps, int* stop, int* closed,
       slip = impact(w, t_imp, xm, beta_m, mm.foot_p[0], r, xp, &rc);
       if (rc != 0) return rc;
       *closed = 1;
-      if ((rc = monitor(w, xp, beta_m, w->dbeta, &mp)) != 0) return rc;
+      if ((rc = observe(w, xp, beta_m, w->dbeta, &mp)) != 0) return rc;
       stats_add(w, xp + 10, &mp);
       w->impacted = 1;
       if (!slip) slip = stance_slip(w, &mp, t_imp, "just after the impact");
@@ -1101,6 +1203,9 @@ void rabbit_walk_default_config(rabbit_walk_config* cfg) {
   cfg->lead = 1.5;
   cfg->shaping_delay = 4.0;
   cfg->integral_band = 0.02;
+  cfg->feedback = 0;
+  cfg->feedback_gain = 0.5;
+  cfg->feedback_steady = 0.01;
   cfg->speed_min = 0.0;
   cfg->speed_max = INFINITY;
   cfg->reach_tol = 1e-4;
@@ -1201,6 +1306,11 @@ int rabbit_walk_init(rabbit_walk* w, const rabbit_walk_config* cfg, const double
   memset(w, 0, sizeof *w);
   w->cfg = *cfg;
   w->M = (int)cfg->M;
+  w->plant.forward_dynamics = rabbit_forward_dynamics;
+  w->plant.stance_force = rabbit_stance_force;
+  w->plant.swing_foot = rabbit_swing_foot;
+  w->plant.kinematics = rabbit_kinematics;
+  w->plant.impact_map = rabbit_impact_map;
   if (cfg->M != w->M || find_api(w->M, &w->api) != 0) {
     snprintf(w->fall_detail, sizeof w->fall_detail, "no generated functions for M = %g", cfg->M);
     return RABBIT_WALK_ERR_DEGREE;
@@ -1263,7 +1373,7 @@ int rabbit_walk_set_state(rabbit_walk* w, double t, const double* x, const doubl
   w->awaiting = 0;
   w->hl_k = 0;
   stats_reset(&w->stats);
-  if ((rc = monitor(w, w->x, w->beta, w->dbeta, &w->mon)) != 0) return rc;
+  if ((rc = observe(w, w->x, w->beta, w->dbeta, &w->mon)) != 0) return rc;
   stats_add(w, w->x + 10, &w->mon);
   w->sample_due = 1;
   check(w);
@@ -1332,7 +1442,9 @@ static const walk_field config_fields[] = {
     WF(rabbit_walk_config, speed_tube), WF(rabbit_walk_config, impact_window),
     WF(rabbit_walk_config, max_rate), WF(rabbit_walk_config, reference_tau),
     WF(rabbit_walk_config, lead), WF(rabbit_walk_config, shaping_delay),
-    WF(rabbit_walk_config, integral_band), WF(rabbit_walk_config, speed_min),
+    WF(rabbit_walk_config, integral_band), WF(rabbit_walk_config, feedback),
+    WF(rabbit_walk_config, feedback_gain), WF(rabbit_walk_config, feedback_steady),
+    WF(rabbit_walk_config, speed_min),
     WF(rabbit_walk_config, speed_max), WF(rabbit_walk_config, reach_tol),
     WF(rabbit_walk_config, critic_enabled), WF(rabbit_walk_config, E_max),
     WF(rabbit_walk_config, rate_band), WF(rabbit_walk_config, error_floor),
@@ -1359,7 +1471,8 @@ static const walk_field sample_fields[] = {
     WF(rabbit_walk_sample, pace), WF(rabbit_walk_sample, torso),
     WF(rabbit_walk_sample, step_length), WF(rabbit_walk_sample, psi),
     WF(rabbit_walk_sample, alpha), WF(rabbit_walk_sample, v_reference),
-    WF(rabbit_walk_sample, integral), WF(rabbit_walk_sample, v_desired),
+    WF(rabbit_walk_sample, bias), WF(rabbit_walk_sample, integral),
+    WF(rabbit_walk_sample, v_desired),
     WF(rabbit_walk_sample, tau), WF(rabbit_walk_sample, y_norm),
 };
 

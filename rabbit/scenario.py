@@ -94,7 +94,11 @@ class HighLevel:
     is at rest through every impact (1: no window); the low level follows the knobs through
     a critically damped filter of time constant knob_filter [s] (0: a linear ramp over each
     update). integral_band [m/s]: int e dt of eq. 28
-    integrates only while |e| is below it and the border is not reached."""
+    integrates only while |e| is below it and the border is not reached.
+    feedback: "model" (the paper: e = F(beta) - v_r, the walked speed is never measured) or
+    "measured" (e = F(beta) - b - v_r, with b an estimate of F - v_walked updated at each
+    step whose F moved less than feedback_steady [m/s] since the previous step:
+    b += feedback_gain ((F - v_walked) - b); docs/control.md)."""
 
     alpha1: float = 0.3
     alpha2: float = 0.3
@@ -111,6 +115,9 @@ class HighLevel:
     max_rate: float = 0.5
     lead: float = 1.5
     integral_band: float = 0.02
+    feedback: str = "model"
+    feedback_gain: float = 0.5
+    feedback_steady: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -171,8 +178,10 @@ class Plant:
     """The simulated robot the controller walks, held to physics (the `[plant]` table).
 
     engine: "rigid", the generated rigid-body model with impulsive impacts (the only engine
-    now; "mujoco" is planned). model: "" = the controller's own model (a different plant
-    model is not supported yet). torque_limit [N m]: actuator saturation, the plant applies
+    now; "mujoco" is planned). model: "" = the controller's own model, or another model file
+    (name or path, e.g. "rabbit-heavy-torso"): the plant walks with that model's dynamics,
+    contact and impact map while the controller keeps its own (model mismatch; the plant's
+    C is generated once into the cache). torque_limit [N m]: actuator saturation, the plant applies
     u clipped to +-torque_limit (the controller does not know it); 0 turns it off (as in the
     paper). friction: Coulomb mu (> 0) of the ground; the stance reaction and each impact
     impulse are checked against the cone every tick. contact: "strict" (a cone violation
@@ -345,6 +354,15 @@ def _table(path, name, cls, raw):
 
 
 def _check_table(path, name, obj) -> None:
+    if isinstance(obj, HighLevel):
+        if obj.feedback not in ("model", "measured"):
+            raise _err(
+                path, "high_level.feedback", f"must be 'model' or 'measured', got {obj.feedback!r}"
+            )
+        if not 0 < obj.feedback_gain <= 1:
+            raise _err(
+                path, "high_level.feedback_gain", f"must be in (0, 1], got {obj.feedback_gain}"
+            )
     if isinstance(obj, Demand):
         if obj.kind not in ("steps", "sine"):
             raise _err(path, "demand.kind", f"must be 'steps' or 'sine', got {obj.kind!r}")
@@ -401,12 +419,14 @@ def _check_table(path, name, obj) -> None:
             allowed = ", ".join(repr(e) for e in PLANT_ENGINES)
             raise _err(path, "plant.engine", f"must be one of {allowed}, got {obj.engine!r}")
         if obj.model != "":
-            raise _err(
-                path,
-                "plant.model",
-                f"a plant model different from the controller's is not supported yet "
-                f'(got {obj.model!r}); leave it out or set model = ""',
-            )
+            from codegen.params import ModelFileError, load_model
+
+            try:
+                load_model(obj.model)
+            except (ModelFileError, FileNotFoundError, OSError, ValueError) as exc:
+                raise _err(
+                    path, "plant.model", f'{exc} (or "" for the controller\'s own model)'
+                ) from None
         if obj.contact not in PLANT_CONTACTS:
             allowed = ", ".join(repr(c) for c in PLANT_CONTACTS)
             raise _err(path, "plant.contact", f"must be one of {allowed}, got {obj.contact!r}")

@@ -29,6 +29,7 @@ import numpy as np
 from . import walk_config
 from ._cli import InputError, Parser, one_line, out_dir
 from ._cli import run as run_cli
+from ._library import load_library
 from .gait import Gait, UnknownGaitError, gait_path, load_gait
 from .gait.family import GaitFamily
 from .hybrid import (
@@ -174,6 +175,13 @@ def simulate(
     if export_c is not None:
         _export(cfg, sc, g, n_steps, export_c)
     walker = Walker(g.library, cfg, x0=x0)
+    if sc.plant.model:
+        plant_library = load_library(sc.plant.model)
+        say(
+            f"rabbit: the plant is model '{plant_library.params.name}' "
+            f"({plant_library.params.source}); the controller keeps '{g.library.params.name}'"
+        )
+        walker.set_plant(plant_library)
     start_gait = Gait(knobs.beta(knobs.start()), library=g.library).hzd()
     v_start, v_demand = float(walker.knobs(knobs.start())[1]), float(sc.demand.value(0.0))
     if abs(v_demand - v_start) > START_GAP * v_start:

@@ -110,6 +110,9 @@ def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachab
     cfg["lead"] = hp.lead
     cfg["shaping_delay"] = SHAPING_DELAY
     cfg["integral_band"] = hp.integral_band
+    cfg["feedback"] = 1.0 if hp.feedback == "measured" else 0.0
+    cfg["feedback_gain"] = hp.feedback_gain
+    cfg["feedback_steady"] = hp.feedback_steady
     cfg["speed_min"], cfg["speed_max"] = reachable["speed_min"], reachable["speed_max"]
     cfg["reach_tol"] = REACH_TOL
     cfg["critic_enabled"] = 1.0 if cr.enabled else 0.0

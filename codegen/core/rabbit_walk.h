@@ -158,6 +158,10 @@ typedef struct {
   double lead;                /* lead, in lags T / (-ln delta2) of the gait */
   double shaping_delay;       /* lead added per demand_filter (group delay of the shaping) */
   double integral_band;       /* int e dt integrates only while |e| < band [m/s] */
+  /* What e compares (eq. 28): 0 "model", e = F(beta) - v_r (the paper); 1 "measured",
+   * e = F(beta) - b - v_r with b an estimate of F - v_walked, updated at each step whose
+   * F moved less than feedback_steady [m/s] since the last: b += gain ((F - v) - b). */
+  double feedback, feedback_gain, feedback_steady;
   double speed_min, speed_max; /* reachable range of the valid region [m/s] */
   double reach_tol;           /* relative tolerance of "demand inside the range" */
   /* ---- critic (eq. 31-32) */
@@ -193,6 +197,7 @@ typedef struct {
   double pace, torso, step_length; /* its physical values (pace NaN for a single gait) */
   double psi, alpha[2];        /* critic */
   double v_reference;          /* the reference eq. 30 tracks (shaped, led, limited) [m/s] */
+  double bias;                 /* measured feedback's estimate of F - v_walked [m/s] */
   double integral;             /* int e dt of eq. 28 [m] */
   double v_desired;            /* demand v_d(s) [m/s] */
   double tau[RABBIT_NU];       /* disturbance over the tick [N m] */
@@ -227,13 +232,21 @@ typedef int (*rabbit_walk_fn)(const double** arg, double** res, long long int* i
                               int mem);
 
 typedef struct {
-  rabbit_walk_fn step, step1, u_io, monitor, hzd, speed, margins, speed_char, characterize,
+  rabbit_walk_fn step, step1, du, u_io, monitor, hzd, speed, margins, speed_char, characterize,
       family, family_beta;
 } rabbit_walk_api;
 
+/* A plant whose dynamics differ from the controller's model (model mismatch): the model
+ * functions of another generated library of the same codegen (the same signatures and work
+ * sizes), e.g. the robot with a heavier torso. NULL members: the controller's own. */
+typedef struct {
+  rabbit_walk_fn forward_dynamics, stance_force, swing_foot, kinematics, impact_map;
+} rabbit_walk_plant;
+
 /* Generated functions whose calls a walker counts (rabbit_walk_calls; names:
  * rabbit_walk_call_name): step, u_io, monitor, hzd, speed, margins, speed_char,
- * characterize, family, family_beta, impact_map, mass_matrix. */
+ * characterize, family, family_beta, impact_map, model (the other model functions:
+ * the plant's dynamics, contact force, swing foot and hip, the start's mass matrix). */
 #define RABBIT_WALK_N_CALLS 12
 
 typedef struct {
@@ -249,6 +262,11 @@ typedef struct {
 typedef struct {
   rabbit_walk_config cfg;
   rabbit_walk_api api;
+  rabbit_walk_plant plant;
+  int has_plant;               /* the plant is another model (rabbit_walk_set_plant) */
+  double bias, F_closed;       /* measured feedback: estimate of F - v_walked; F at the
+                                * last step's close */
+  int has_F_closed;
   int M, nb, nk, n_chart;
   double gains[RABBIT_N_GAINS], opts[RABBIT_N_OPTS];
   /* ---- plant and low level */
@@ -314,6 +332,11 @@ int rabbit_walk_init(rabbit_walk* w, const rabbit_walk_config* cfg, const double
  * at t_step_start (complete: it began at an impact); the tick grid restarts at t. */
 int rabbit_walk_set_state(rabbit_walk* w, double t, const double* x, const double* beta,
                           const double* dbeta, int step, double t_step_start, int complete);
+
+/* Walk a plant other than the controller's model (after init, before running; NULL: the
+ * controller's own model again). The plant's dynamics, contact force, swing foot, hip and
+ * impact map replace the model's; the controller keeps its own model for du/dt and u_io. */
+void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant);
 
 /* Run until the walker has closed n_steps steps since init (n_steps < 0: no limit), t_end,
  * a fall, a full buffer, or (stop_each_step) a step's end. Returns RABBIT_WALK_*. */
