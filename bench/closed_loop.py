@@ -111,22 +111,27 @@ def run(ctx) -> list[Row]:
 
     # --------------------------------- paper gait, first n_base steps: project vs SciPy
     baseline = SolveIvpBaseline(ctx.casadi_functions, paper_scenario())
-    proj, base, diffs, evals = [], [], [], []
+    proj, proj_e2e, base, diffs, evals = [], [], [], [], []
     for r in range(repeats):
         out = ctx.workdir / f"paper-gait-{n_base}-{r}"
         for _ in range(3):
             s, t = _simulate(paper_scenario(), out, steps=n_base)
-            proj.append(t / s["simulated_time"])
+            proj.append(s["wall_time"] / s["simulated_time"])
+            proj_e2e.append(t / s["simulated_time"])
         b = baseline.run(n_base)
         base.append(b["wall_time"] / b["simulated_time"])
         evals.append(b["rhs_evaluations"] / b["simulated_time"])
         diffs.append(max(abs(a - c) for a, c in zip(_speeds(out), b["speeds"], strict=True)))
     ref = stats_row(
         SECTION,
-        f"project, paper gait, first {n_base} steps: end-to-end wall per simulated second",
+        f"project, paper gait, first {n_base} steps: wall of the run per simulated second",
         proj,
         unit="s/s",
-        note="reference: the C core (RK4 at 1 ms, high level and critic in C)",
+        note=(
+            "reference: the C core (RK4 at 1 ms, high level and critic in C), the run as the "
+            "baseline's is timed (no setup, no files); end to end with setup and files "
+            f"{statistics.median(proj_e2e) * 1e3:.1f} ms/s"
+        ),
     )
     base_row = stats_row(
         SECTION,

@@ -93,11 +93,14 @@ def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachab
         cfg["family_knees"] = fam.knees
         cfg["family_breaks"] = pp.x
         cfg["family_coeffs"] = np.ascontiguousarray(pp.c).ravel()
-        if "pace_min" in reachable:
-            cfg["valid_pace"] = (reachable["pace_min"], reachable["pace_max"])
+
     else:
         cfg["knob_map"] = KNOBS_GAIT
         cfg["beta_nom"] = knobs.gait.beta
+    basis = reachable.get("basis")
+    if basis in knobs.names and f"{basis}_min" in reachable:  # the march's verified segment
+        cfg["valid_knob"] = knobs.names.index(basis)
+        cfg["valid_range"] = (reachable[f"{basis}_min"], reachable[f"{basis}_max"])
     cfg["update_period"] = hp.update_period
     cfg["alpha1"], cfg["alpha2"] = hp.alpha1, hp.alpha2
     cfg["saturation_bisections"] = hp.saturation_bisections

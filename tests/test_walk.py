@@ -41,7 +41,7 @@ def _config(core, family, v=1.2, **kw):
 
 def test_layouts_come_from_the_c_core(core):
     cfg, sample, step = core.layouts
-    assert {"dt", "gains", "family_coeffs", "valid_pace"} <= set(cfg.fields)
+    assert {"dt", "gains", "family_coeffs", "valid_range"} <= set(cfg.fields)
     assert cfg.fields["gains"][1] == 16
     assert sample.fields["x"][1] == 14 and core.sample_dtype.itemsize == 8 * sample.size
     assert {"t_impact", "average_speed", "saturated", "alpha1"} <= set(step.fields)

@@ -19,7 +19,8 @@
         rabbit_control_m##M##_u_io,                                                     \
         rabbit_control_m##M##_monitor,                                                  \
         rabbit_gait_m##M##_hzd, rabbit_gait_m##M##_speed, rabbit_gait_m##M##_margins,   \
-        rabbit_gait_m##M##_speed_char, rabbit_gait_m##M##_characterize, FAMILY,         \
+        rabbit_gait_m##M##_speed_char, rabbit_gait_m##M##_characterize,                 \
+        rabbit_gait_m##M##_characterize_beta, FAMILY,                                   \
         FAMILY_BETA                                                                   \
   }
 
@@ -83,7 +84,7 @@ static int call(rabbit_walk* w, rabbit_walk_fn f) {
                 : f == a->speed ? 4
                 : f == a->margins ? 5
                 : f == a->speed_char ? 6
-                : f == a->characterize ? 7
+                : f == a->characterize || f == a->characterize_beta ? 7
                 : f == a->family ? 8
                 : f == a->family_beta ? 9
                 : f == rabbit_impact_map || f == w->plant.impact_map ? 10
@@ -332,9 +333,9 @@ static int knob_beta(rabbit_walk* w, const double* k, double* beta) {
   if (w->cfg.knob_map == RABBIT_WALK_KNOBS_FAMILY) return family_beta(w, k, beta, NULL);
   w->arg[0] = k;
   w->arg[1] = w->cfg.beta_nom;
-  clear_res(w, 2);
+  clear_res(w, 1);
   w->res[0] = beta;
-  return call(w, w->api.characterize);
+  return call(w, w->api.characterize_beta);
 }
 
 int rabbit_walk_knobs(rabbit_walk* w, const double* k, double* beta, double* F, double* dF) {
@@ -390,14 +391,22 @@ static int in_domain(const rabbit_walk* w, const double* k) {
          g->step_bounds[0] <= phys[2] && phys[2] <= g->step_bounds[1];
 }
 
+static int on_valid_segment(const rabbit_walk* w, const double* k) {
+  const int i = (int)w->cfg.valid_knob;
+  int j;
+  if (i < 0 || i >= w->nk || !(w->cfg.valid_range[0] <= k[i] && k[i] <= w->cfg.valid_range[1]))
+    return 0;
+  for (j = 0; j < w->nk; ++j)
+    if (j != i && k[j] != w->cfg.k0[j]) return 0;
+  return 1;
+}
+
 int rabbit_walk_valid(rabbit_walk* w, const double* k) {
   double beta[RABBIT_WALK_NB_MAX], mask;
   long bits;
   int rc;
   if (!in_domain(w, k)) return 0;
-  if (w->cfg.knob_map == RABBIT_WALK_KNOBS_FAMILY && k[1] == 0.0 && k[2] == 0.0 &&
-      w->cfg.valid_pace[0] <= k[0] && k[0] <= w->cfg.valid_pace[1])
-    return 1; /* on the pace line the march verified */
+  if (on_valid_segment(w, k)) return 1; /* on the segment the start-up march verified */
   if ((rc = knob_beta(w, k, beta)) != 0) return rc;
   w->arg[0] = beta;
   w->arg[1] = w->cfg.limits;
@@ -1187,8 +1196,9 @@ void rabbit_walk_default_config(rabbit_walk_config* cfg) {
   cfg->limits[2] = 0.01;
   cfg->limits[3] = 150.0;
   cfg->failure_bits = RABBIT_MARGIN_FAILURE_BITS;
-  cfg->valid_pace[0] = 1.0;
-  cfg->valid_pace[1] = 0.0;
+  cfg->valid_knob = 0;
+  cfg->valid_range[0] = 1.0;
+  cfg->valid_range[1] = 0.0;
   cfg->high_level = RABBIT_WALK_HL_INTERNAL;
   cfg->update_period = 0.01;
   cfg->alpha1 = cfg->alpha2 = 0.3;
@@ -1431,7 +1441,7 @@ static const walk_field config_fields[] = {
     WF(rabbit_walk_config, k0), WF(rabbit_walk_config, knob_scales),
     WF(rabbit_walk_config, torso_bounds), WF(rabbit_walk_config, step_bounds),
     WF(rabbit_walk_config, limits), WF(rabbit_walk_config, failure_bits),
-    WF(rabbit_walk_config, valid_pace),
+    WF(rabbit_walk_config, valid_knob), WF(rabbit_walk_config, valid_range),
     WF(rabbit_walk_config, beta_nom), WF(rabbit_walk_config, family_n_chart),
     WF(rabbit_walk_config, family_n_segments), WF(rabbit_walk_config, family_knees),
     WF(rabbit_walk_config, family_breaks), WF(rabbit_walk_config, family_coeffs),

@@ -130,10 +130,12 @@ typedef struct {
   double step_bounds[2];      /* knob domain: step length [m] */
   double limits[4];           /* validity limits of rabbit_gait_m<M>_margins */
   double failure_bits;        /* margins violation bits that make a gait invalid */
-  /* FAMILY: pace interval [lo, hi] already found valid at zero offsets (the start-up march
-   * along the pace knob, which bisected its ends to the border); inside it, at zero
-   * offsets, the verdict is known and margins are not evaluated again. lo > hi: none. */
-  double valid_pace[2];
+  /* A segment of one knob already found valid (the start-up march along that knob from
+   * k0, which bisected its ends to the border): knob valid_knob in [lo, hi] with every
+   * other knob at its start value k0. On it the verdict is known and the margins are not
+   * evaluated again. lo > hi: none. */
+  double valid_knob;
+  double valid_range[2];
   double beta_nom[RABBIT_WALK_NB_MAX]; /* GAIT: the characterization's centre gait */
   double family_n_chart;      /* FAMILY: chart size n */
   double family_n_segments;   /* FAMILY: spline segments S */
@@ -233,7 +235,7 @@ typedef int (*rabbit_walk_fn)(const double** arg, double** res, long long int* i
 
 typedef struct {
   rabbit_walk_fn step, step1, du, u_io, monitor, hzd, speed, margins, speed_char, characterize,
-      family, family_beta;
+      characterize_beta, family, family_beta;
 } rabbit_walk_api;
 
 /* A plant whose dynamics differ from the controller's model (model mismatch): the model
