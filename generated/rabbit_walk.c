@@ -11,6 +11,8 @@
 #define M_PI 3.14159265358979323846
 #endif
 
+static int config_error(rabbit_walk* w, const char* what);
+
 /* ================================================================== generated functions */
 
 #define WALK_API_OF(M, FAMILY, FAMILY_BETA)                                             \
@@ -1151,6 +1153,78 @@ int rabbit_walk_run(rabbit_walk* w, long n_steps, double t_end, rabbit_walk_outp
     check(w);
     if (closed && out->stop_each_step && w->fall_cause == 0) return RABBIT_WALK_STEP;
   }
+}
+
+int rabbit_walk_control(rabbit_walk* w, const double* x_measured, double* u_now,
+                        double* u_next, double* tau_dist, rabbit_walk_output* out) {
+  double x_pred[RABBIT_NX], beta_next[RABBIT_WALK_NB_MAX];
+  int rc;
+  if (w->cfg.high_level != RABBIT_WALK_HL_INTERNAL)
+    return config_error(w, "rabbit_walk_control needs the internal high level");
+  if (w->fall_cause != 0) return RABBIT_WALK_FELL;
+  if (w->cfg.record != 0.0 && (!out || !out->samples || out->n_samples >= out->samples_cap))
+    return RABBIT_WALK_FULL;
+  memcpy(w->x, x_measured, 10 * sizeof(double));
+  if ((rc = observe(w, w->x, w->beta, w->dbeta, &w->mon)) != 0) return rc;
+  stats_add(w, w->x + 10, &w->mon);
+  if (check(w)) return RABBIT_WALK_FELL;
+  if ((rc = supervise(w)) != 0) return rc;
+  w->sample_due = 1;
+  emit_sample(w, out);
+  if ((rc = integrate(w, w->x, w->beta, w->dbeta, w->cfg.dt, x_pred, beta_next, NULL)) != 0)
+    return rc;
+  if (u_now) memcpy(u_now, w->x + 10, RABBIT_NU * sizeof(double));
+  if (u_next) memcpy(u_next, x_pred + 10, RABBIT_NU * sizeof(double));
+  if (tau_dist) memcpy(tau_dist, w->tau, RABBIT_NU * sizeof(double));
+  memcpy(w->x + 10, x_pred + 10, RABBIT_NU * sizeof(double));
+  memcpy(w->beta, beta_next, (size_t)w->nb * sizeof(double));
+  w->impacted = 0;
+  w->ticks += 1;
+  w->k += 1;
+  w->t = w->t0 + (double)w->k * w->cfg.dt;
+  return 0;
+}
+
+int rabbit_walk_touchdown(rabbit_walk* w, double t_impact, const double* x_pre,
+                          const double* x_post, rabbit_walk_output* out) {
+  rabbit_walk_monitor m;
+  rabbit_walk_step* r;
+  double x[RABBIT_NX];
+  int rc;
+  if (w->fall_cause != 0) return RABBIT_WALK_FELL;
+  if (!out || !out->steps || out->n_steps >= out->steps_cap) return RABBIT_WALK_FULL;
+  memcpy(x, x_pre, 10 * sizeof(double));
+  memcpy(x + 10, w->x + 10, RABBIT_NU * sizeof(double));
+  if ((rc = observe(w, x, w->beta, w->dbeta, &m)) != 0) return rc;
+  r = &out->steps[out->n_steps];
+  r->index = w->step;
+  r->t_start = w->t_step_start;
+  r->t_impact = t_impact;
+  r->step_length = m.foot_p[0];
+  r->step_time = t_impact - w->t_step_start;
+  r->average_speed = r->step_time > 0 ? r->step_length / r->step_time : NAN;
+  r->peak_abs_u = w->stats.peak_abs_u;
+  r->peak_abs_torque = w->stats.peak_abs_torque;
+  r->min_normal_force = w->stats.min_normal_force;
+  r->max_friction_ratio = w->stats.max_friction_ratio;
+  r->min_foot_y = w->stats.min_foot_y;
+  r->impulse[0] = r->impulse[1] = r->impulse_friction_ratio = r->liftoff_vy = NAN;
+  r->complete = w->complete;
+  r->slip_ticks = (double)w->stats.slip_ticks;
+  r->impact_slip = 0;
+  if ((rc = close_step(w, t_impact, r)) != 0) return rc;
+  out->n_steps += 1;
+  w->n_records += 1;
+  w->step += 1;
+  w->t_step_start = t_impact;
+  w->complete = 1;
+  w->impacted = 1;
+  stats_reset(&w->stats);
+  memcpy(x, x_post, 10 * sizeof(double));
+  if (w->cfg.reinit_u != 0.0 && (rc = u_io(w, x, x + 5, w->beta, w->dbeta, x + 10)) != 0)
+    return rc;
+  memcpy(w->x, x, sizeof x);
+  return observe(w, w->x, w->beta, w->dbeta, &w->mon);
 }
 
 void rabbit_walk_command(rabbit_walk* w, const double* beta, const double* dbeta,

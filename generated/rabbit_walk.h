@@ -344,6 +344,27 @@ void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant);
  * a fall, a full buffer, or (stop_each_step) a step's end. Returns RABBIT_WALK_*. */
 int rabbit_walk_run(rabbit_walk* w, long n_steps, double t_end, rabbit_walk_output* out);
 
+/* An external plant (a physics engine the caller steps, e.g. MuJoCo): the controller alone.
+ * Every control tick, call rabbit_walk_control with the measured (q, dq) (10 values, in
+ * this walker's coordinates: the stance leg is the one that touched down last). It checks
+ * the fall criteria on the measured state (the stance reaction and the friction cone use
+ * the model's prediction there; the caller judges the real contact), runs the critic and
+ * the high level as rabbit_walk_run does, writes one sample into out, and returns the
+ * dynamic controller's torque: u_now at t and u_next, its value at t + dt along the model's
+ * closed loop from the measured state. Apply u ramped from u_now to u_next, plus the
+ * disturbance tau_dist (4 values, may be NULL) over [t, t + dt]; the walker's time then
+ * advances by dt. At a touchdown of the swing foot ahead of the stance foot, call
+ * rabbit_walk_touchdown with the measured states just before (old stance coordinates) and
+ * just after (new stance coordinates) at its time: the step closes (its record goes to out,
+ * step length = the swing foot's x before), the next begins, and u is re-initialized to
+ * u_io(x_post). Both return 0, RABBIT_WALK_FELL, RABBIT_WALK_FULL (no room in out: read it
+ * and call again with the same arguments) or an error. The configuration must use the
+ * internal high level. */
+int rabbit_walk_control(rabbit_walk* w, const double* x_measured, double* u_now,
+                        double* u_next, double* tau_dist, rabbit_walk_output* out);
+int rabbit_walk_touchdown(rabbit_walk* w, double t_impact, const double* x_pre,
+                          const double* x_post, rabbit_walk_output* out);
+
 /* External high level: the command over the next period (beta, dbeta: nb doubles; tau:
  * RABBIT_NU doubles; NULL keeps a part). */
 void rabbit_walk_command(rabbit_walk* w, const double* beta, const double* dbeta,

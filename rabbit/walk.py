@@ -102,6 +102,8 @@ def _signatures(cdll) -> None:
         "rabbit_walk_critic": (None, [_P, _D, _D, _P, _P]),
         "rabbit_walk_calls": (ctypes.c_int, [_P, _P]),
         "rabbit_walk_set_plant": (None, [_P, _P]),
+        "rabbit_walk_control": (ctypes.c_int, [_P, _P, _P, _P, _P, _P]),
+        "rabbit_walk_touchdown": (ctypes.c_int, [_P, _D, _P, _P, _P]),
         "rabbit_walk_call_name": (ctypes.c_char_p, [ctypes.c_int]),
         "rabbit_walk_follow": (None, [_P, _P, _D, _D, _D]),
     }
@@ -467,6 +469,64 @@ class Walker:
         except KeyboardInterrupt:
             interrupted = True
         return WalkOutput(samples.array(), steps.array(), self.fall(), interrupted)
+
+    # ------------------------------------------------------- an external plant, tick by tick
+
+    def control(self, x_measured) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The controller alone on a plant the caller integrates (rabbit_walk_control): the
+        measured (q, dq) at the walker's time t -> (u_now, u_next, tau_dist). Apply u ramped
+        from u_now to u_next plus tau_dist over [t, t + dt]; the walker's time advances by
+        dt. Samples and closed steps accumulate (`external_output`). Raises WalkError on an
+        error; a fall stops the walker (`fall()`), after which control returns None."""
+        x = np.ascontiguousarray(x_measured, dtype=float)
+        if x.shape != (10,):
+            raise ValueError(f"control needs the 10 measured values (q, dq), got {x.shape}")
+        u_now, u_next, tau = np.zeros(4), np.zeros(4), np.zeros(4)
+        rc = self._external(
+            lambda out: self.core.lib.rabbit_walk_control(
+                self._w, _ptr(x), _ptr(u_now), _ptr(u_next), _ptr(tau), out
+            )
+        )
+        return None if rc == FELL else (u_now, u_next, tau)
+
+    def touchdown(self, t_impact: float, x_pre, x_post) -> bool:
+        """The swing foot touched down at t_impact: x_pre (q, dq) just before in the old
+        stance's coordinates, x_post just after in the new stance's. Closes the step;
+        False when the walker has fallen."""
+        pre = np.ascontiguousarray(x_pre, dtype=float)
+        post = np.ascontiguousarray(x_post, dtype=float)
+        rc = self._external(
+            lambda out: self.core.lib.rabbit_walk_touchdown(
+                self._w, float(t_impact), _ptr(pre), _ptr(post), out
+            )
+        )
+        return rc != FELL
+
+    def external_output(self) -> WalkOutput:
+        """Samples and step records of the external-plant calls so far."""
+        ext = self._ext_buffers()
+        return WalkOutput(ext[0].array(), ext[1].array(), self.fall())
+
+    def _ext_buffers(self):
+        if not hasattr(self, "_ext"):
+            self._ext = (_Rows(self.core.sample_dtype, 4096), _Rows(self.core.step_dtype, 64))
+        return self._ext
+
+    def _external(self, fn) -> int:
+        samples, steps = self._ext_buffers()
+        out = _Output()
+        for _ in range(2):
+            out.samples, out.samples_cap = samples.free(1024)
+            out.steps, out.steps_cap = steps.free(4)
+            out.n_samples = out.n_steps = 0
+            rc = fn(ctypes.byref(out))
+            samples.n += out.n_samples
+            steps.n += out.n_steps
+            if rc != FULL:
+                break
+        if rc < 0:
+            raise WalkError(f"{self._strerror(rc)}: {self._detail()}")
+        return rc
 
     def _call_hook(self, hook: Hook, cmd: Command | None) -> Command:
         s = self.peek()
