@@ -41,7 +41,7 @@ def _python_plant_walk(walker, model, steps, dt=1e-3):
         u0, u1, tau = out
         h = dt / SUBSTEPS
 
-        def f(s, xs):
+        def f(s, xs, u0=u0, u1=u1, tau=tau):
             u = np.clip(u0 + (u1 - u0) * s / dt, -150.0, 150.0)
             return np.concatenate([xs[5:], model.forward_dynamics(xs[:5], xs[5:], u, tau)])
 
