@@ -7,28 +7,10 @@ Absolute angles make B = (d phi / d q)^T constant, with phi the relative joint a
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
+from .constants import N_ACT, N_DOF, RELATIVE_ANGLES, input_matrix  # noqa: F401 (re-exported)
 from .kinematics import center_of_mass, link_coms, link_inertias, link_masses
 from .params import ModelParams
-
-N_DOF = 5
-N_ACT = 4
-
-# phi = (q2 - q1, q3 - q2, q3 - q4, q4 - q5): stance knee, stance hip, swing hip, swing knee.
-RELATIVE_ANGLES = np.array(
-    [
-        [-1.0, 1.0, 0.0, 0.0, 0.0],
-        [0.0, -1.0, 1.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0, -1.0, 0.0],
-        [0.0, 0.0, 0.0, 1.0, -1.0],
-    ]
-)
-
-
-def input_matrix() -> np.ndarray:
-    """B = (d phi / d q)^T (5x4); 1^T B = 0."""
-    return RELATIVE_ANGLES.T.copy()
 
 
 def mass_matrix(q, p: ModelParams):

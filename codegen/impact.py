@@ -15,14 +15,11 @@ F [N s] is the impulse of the ground on the new stance foot. The old stance foot
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
+from .constants import RELABEL  # noqa: E402, F401 (re-exported)
 from .dynamics import N_DOF, RELATIVE_ANGLES
 from .kinematics import link_coms, link_inertias, link_masses, swing_foot
 from .params import ModelParams
-
-RELABEL = np.eye(N_DOF)[::-1].copy()
-"""q+ = R q-: the legs swap roles, q -> (q5, q4, q3, q2, q1), positions and velocities."""
 
 
 def extended_mass_matrix(q, p: ModelParams):

@@ -18,6 +18,7 @@ generated kernels and hashed here like a generator module."""
 GENERATOR_MODULES = (
     "bezier",
     "characterization",
+    "constants",
     "controller",
     "dynamics",
     "emit",

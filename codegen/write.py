@@ -10,12 +10,12 @@ from pathlib import Path
 
 import casadi as ca
 
+from .constants import REASONS, WARNING_BITS
 from .controller import N_GAINS, N_OPTS, N_STATE, N_SUBSTEPS_MAX
 from .emit import CModule
 from .gait_functions import FAMILY_DEGREES
 from .params import ModelParams, codegen_sources_hash
 from .sources import CORE_DIR, CORE_FILES
-from .zero_dynamics import REASONS, WARNING_BITS
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -292,7 +292,11 @@ def _makefile(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:
             "CC ?= cc",
             "AR ?= ar",
             "CFLAGS ?= -O2 -std=c99 -Wall -Wextra -pedantic",
+            "ifeq ($(shell uname -s),Linux)",
             "SHLIB_LDFLAGS ?= -shared -Wl,-Bsymbolic",
+            "else",
+            "SHLIB_LDFLAGS ?= -shared",
+            "endif",
             "BUILD ?= build",
             "",
             f"SRCS := {srcs}",

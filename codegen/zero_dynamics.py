@@ -33,6 +33,15 @@ import casadi as ca
 import numpy as np
 
 from . import dynamics, impact, kinematics, vhc
+from .constants import (  # noqa: F401 (the verdict's names live in constants, re-exported)
+    DEFAULT_LIMITS,
+    LIMIT_DOCS,
+    LIMIT_NAMES,
+    MARGIN_DOCS,
+    MARGIN_NAMES,
+    REASONS,
+    WARNING_BITS,
+)
 from .model_calls import model_calls
 from .params import ModelParams
 from .quadrature import SAUSAGE_DEGREE, integration_matrix, lobatto_nodes, mapped_gauss
@@ -52,69 +61,6 @@ SPEED_CORE_OUTPUTS = (
     "W_minus",
 )
 
-MARGIN_NAMES = (
-    "delta2",
-    "zeta_minus",
-    "min_zeta",
-    "min_theta_dot",
-    "min_clearance",
-    "min_clearance_mid",
-    "min_normal_force",
-    "max_friction_ratio",
-    "impulse_friction_ratio",
-    "impulse_normal",
-    "liftoff_vy",
-    "impact_foot_vy",
-    "peak_torque",
-    "invariance_error",
-    "impact_height",
-    "step_length",
-    "step_time",
-)
-"""Margins along the orbit (SI units; ratios dimensionless); see MARGIN_DOCS."""
-
-MARGIN_DOCS = {
-    "delta2": "delta^2, the Poincare contraction per step; 0 < delta^2 < 1 for stability",
-    "zeta_minus": "xi2^2/2 just before impact on the orbit [(kg m^2/s)^2]; > 0",
-    "min_zeta": "min over the step of xi2^2/2; > 0 means dtheta/dt never reaches zero",
-    "min_theta_dot": "min dtheta/dt over the step [rad/s]",
-    "min_clearance": "min swing-foot height on the open step (0, 1) [m]; >= 0",
-    "min_clearance_mid": "min swing-foot height for sigma in [0.25, 0.75] [m]",
-    "min_normal_force": "min stance normal force over the step [N]",
-    "max_friction_ratio": "max |F_x / F_y| on the stance foot over the step",
-    "impulse_friction_ratio": "|F_x / F_y| of the impact impulse",
-    "impulse_normal": "vertical impact impulse [N s]; > 0",
-    "liftoff_vy": "vertical velocity of the old stance foot after impact [m/s]; >= 0",
-    "impact_foot_vy": "vertical swing-foot velocity at impact [m/s]; < 0 (transversal)",
-    "peak_torque": "max |u_i| over the step on the orbit [N m]",
-    "invariance_error": "max violation of y = 0, dy = 0 right after impact",
-    "impact_height": "|y| of the swing foot at the pre-impact pose [m]; 0 on the guard",
-    "step_length": "x of the swing foot at impact [m]",
-    "step_time": "duration of single support [s]",
-}
-
-LIMIT_NAMES = ("mu", "min_normal_force", "min_clearance_mid", "torque_limit")
-DEFAULT_LIMITS = (0.7, 20.0, 0.01, 150.0)
-LIMIT_DOCS = "(mu [-], min normal force [N], min mid-step clearance [m], reference torque [N m])"
-
-REASONS = (
-    ("no_fixed_point", "W(theta-) <= 0: the step does not return energy, no periodic orbit"),
-    ("delta2_ge_1", "delta^2 >= 1: the impact does not contract, the orbit is unstable"),
-    ("theta_dot_zero", "dtheta/dt reaches zero (or theta- <= theta+): the robot falls back"),
-    ("foot_scuffs", "the swing foot goes below the ground or too low mid-step"),
-    ("normal_force", "the stance normal force (or the impact impulse) is below its limit"),
-    ("friction", "a friction ratio (stance or impact) exceeds mu"),
-    ("no_liftoff", "the old stance foot does not lift off after impact"),
-    (
-        "not_transversal",
-        "the pre-impact pose is off the ground, behind the stance foot, or the foot moves up",
-    ),
-    ("not_invariant", "beta is not impact invariant: y, dy jump away from zero at impact"),
-    ("torque_above_limit", "peak torque above the reference limit (warning, not a failure)"),
-)
-"""Bit k of the violation mask means REASONS[k]; the last one is a warning."""
-
-WARNING_BITS = 1 << (len(REASONS) - 1)
 INVARIANCE_TOL = 1e-8
 GUARD_TOL = 1e-9
 

@@ -16,7 +16,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-CFLAGS = ("-O2", "-fPIC", "-std=c99", "-shared", "-Wl,-Bsymbolic")
+CFLAGS = ("-O2", "-fPIC", "-std=c99", "-shared") + (
+    ("-Wl,-Bsymbolic",) if sys.platform.startswith("linux") else ()
+)
+"""-Wl,-Bsymbolic is a GNU/ELF linker option: on Linux only (macOS's ld has no such flag;
+its two-level namespace already binds a library's own symbols)."""
 
 
 class BuildError(RuntimeError):

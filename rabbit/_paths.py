@@ -9,8 +9,19 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
 def generated_dir() -> Path:
-    """RABBIT_GENERATED_DIR, else the repository's generated/."""
-    return Path(os.environ.get("RABBIT_GENERATED_DIR", REPO_ROOT / "generated"))
+    """RABBIT_GENERATED_DIR, else the repository's generated/, else (an installed wheel) the
+    copy of generated/ shipped as the data package `rabbit_generated`."""
+    if "RABBIT_GENERATED_DIR" in os.environ:
+        return Path(os.environ["RABBIT_GENERATED_DIR"])
+    repo = REPO_ROOT / "generated"
+    if (repo / "manifest.json").is_file():
+        return repo
+    import importlib.util
+
+    spec = importlib.util.find_spec("rabbit_generated")
+    if spec is not None and spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    return repo
 
 
 def cache_dir() -> Path:

@@ -13,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.dynamics import input_matrix
-from codegen.impact import RELABEL
+from codegen.constants import RELABEL, input_matrix
 from codegen.params import ModelParams
 
 from ._library import Library, load_library

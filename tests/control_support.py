@@ -1,20 +1,17 @@
 """Shared helpers of test_flbs.py and test_hybrid.py: a library with the controller, and gaits.
 
-`control_library()` returns the compiled library with the rabbit_control_* functions: the
-repository's generated/ when it has them, otherwise model, gait and control modules generated
-into a temporary directory (RABBIT_GENERATED_DIR pointed there only while loading), so the
-tests run before rabbit_control is wired into codegen.generate.
+`control_library()` returns the compiled library of the committed generated/ (refusing stale
+code), `reference_beta()` a contact-valid M = 3 gait.
 """
 
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from rabbit import _library, _paths
+from rabbit import _library
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 GAITS_DIR = REPO_ROOT / "rabbit" / "gaits"
@@ -33,46 +30,11 @@ REFERENCE_Q_MINUS = (
 REFERENCE_INTERIOR = (1.22510561477735, 1.9358237876119653, -0.03584395319920278, 3.541696097130432)
 
 
-def _generated_has_control() -> bool:
-    manifest = _paths.generated_dir() / "manifest.json"
-    if not manifest.is_file():
-        return False
-    return "rabbit_control_m3_step" in json.loads(manifest.read_text()).get("functions", {})
-
-
-def control_library(tmp_dir: Path):
-    """The library with rabbit_model, rabbit_gait and rabbit_control functions."""
-    saved = dict(_library._CACHE)
-    if _generated_has_control():
-        try:
-            return _library.load_library("rabbit")
-        except _library.StaleGeneratedCodeError:
-            pass
-        finally:
-            _library._CACHE.clear()
-            _library._CACHE.update(saved)
-
-    from codegen.controller import build_control_module
-    from codegen.gait_functions import build_gait_module
-    from codegen.model_functions import build_model_module
-    from codegen.params import load_model
-    from codegen.write import render, write
-
-    p = load_model("rabbit")
-    modules = [build_model_module(p), build_gait_module(p), build_control_module(p)]
-    write(render(modules, p), tmp_dir)
-    old = os.environ.get("RABBIT_GENERATED_DIR")
-    os.environ["RABBIT_GENERATED_DIR"] = str(tmp_dir)
-    _library._CACHE.clear()
-    try:
-        return _library.load_library("rabbit")
-    finally:
-        if old is None:
-            os.environ.pop("RABBIT_GENERATED_DIR", None)
-        else:
-            os.environ["RABBIT_GENERATED_DIR"] = old
-        _library._CACHE.clear()
-        _library._CACHE.update(saved)
+def control_library(tmp_dir: Path | None = None):
+    """The committed generated library (model, gait, control and the C core). Stale
+    generated code is an error (StaleGeneratedCodeError says: run `make generate`): no test
+    regenerates code behind the user's back. tmp_dir is unused (kept for the fixtures)."""
+    return _library.load_library("rabbit")
 
 
 def reference_beta(lib) -> np.ndarray:

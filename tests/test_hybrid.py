@@ -14,7 +14,6 @@ from conftest import requires_gcc
 from control_support import control_library, gait_file, reference_beta
 
 from rabbit.hybrid import (
-    FALL_CAUSES,
     FallError,
     FLBSGains,
     HybridOptions,
@@ -156,7 +155,7 @@ def test_fall_under_a_huge_disturbance_is_reported(lib, beta):
     res = sim.run(x0, beta, n_steps=5, tau_dist=np.full(4, 50.0))
     fall = res.fall
     assert fall is not None
-    assert fall.cause in FALL_CAUSES
+    assert fall.cause == "theta_dot_reversed", fall  # +50 N m on every joint: it falls back
     assert fall.step == 0 and 0.0 < fall.time < 0.5
     assert "fall at t =" in str(fall) and fall.cause in str(fall)
     assert res.trajectory.t[-1] == pytest.approx(fall.time)
@@ -173,7 +172,7 @@ def test_fall_with_absurd_gains_or_too_slow_a_start(lib, beta):
     x0 = sim.initial_state(q, dq, beta)
     x0[10:] += 1.0
     res = sim.run(x0, beta, n_steps=3)
-    assert res.fall is not None and res.fall.cause in FALL_CAUSES
+    assert res.fall is not None and res.fall.cause == "theta_dot_reversed", res.fall  # thrown back
     assert res.fall.step == 0 and not res.steps
     slow = HybridSimulator(3, HybridOptions(), library=lib)
     res = slow.run(slow.initial_state(q, 0.3 * dq, beta), beta, n_steps=3)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.zero_dynamics import (
+from codegen.constants import (
     DEFAULT_LIMITS,
     MARGIN_NAMES,
     REASONS,
@@ -51,7 +51,7 @@ class Limits:
 
 @dataclass(frozen=True)
 class Margins:
-    """Margins along the orbit (codegen.zero_dynamics.MARGIN_DOCS) and the verdict."""
+    """Margins along the orbit (codegen.constants.MARGIN_DOCS) and the verdict."""
 
     values: dict
     valid: bool

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.zero_dynamics import REASONS
+from codegen.constants import REASONS
 
 from . import Gait, Limits
 

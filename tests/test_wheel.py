@@ -1,0 +1,71 @@
+"""A built wheel works on its own: it ships generated/ (sources, headers, manifest) as the data
+package rabbit_generated and the C core's sources, runs a scenario without regenerating
+anything, and installs the `rabbit` command."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import REPO_ROOT, requires_gcc
+
+pytestmark = requires_gcc
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("wheel")
+    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check"]
+    proc = subprocess.run(
+        [*pip, "wheel", "--no-deps", "-q", str(REPO_ROOT), "-w", str(root / "dist")],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    (wheel,) = (root / "dist").glob("*.whl")
+    target = root / "site"
+    proc = subprocess.run(
+        [*pip, "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return target
+
+
+def _run(target: Path, args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    env.pop("RABBIT_GENERATED_DIR", None)
+    return subprocess.run(args, capture_output=True, text=True, cwd=cwd, env=env)
+
+
+def test_the_wheel_ships_generated_code_and_runs_without_regenerating(installed, tmp_path):
+    gen = installed / "rabbit_generated"
+    for name in ("manifest.json", "rabbit.h", "rabbit_walk.c", "rabbit_gait.c", "Makefile"):
+        assert (gen / name).is_file(), name
+    assert (installed / "codegen" / "core" / "rabbit_walk.c").is_file()
+    code = "import rabbit, rabbit._paths as p; print(rabbit.__file__); print(p.generated_dir())"
+    where = _run(installed, [sys.executable, "-c", code], tmp_path)
+    assert where.returncode == 0, where.stderr
+    module, gen_dir = where.stdout.split()
+    assert Path(module).is_relative_to(installed) and Path(gen_dir) == gen
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "rabbit.simulate", "--scenario", "paper-step", "--steps", "3"]
+    proc = _run(installed, [*cmd, "--out", str(out), "--no-figures"], tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "generating" not in proc.stdout + proc.stderr
+    with (out / "steps.csv").open() as fh:
+        assert len(list(csv.DictReader(fh))) == 3
+
+
+def test_the_rabbit_command_is_installed(installed, tmp_path):
+    script = installed / "bin" / "rabbit"
+    assert script.is_file()
+    proc = _run(installed, [sys.executable, str(script), "--help"], tmp_path)
+    assert proc.returncode == 0 and "simulate" in proc.stdout and "study" in proc.stdout
+    proc = _run(installed, [sys.executable, str(script), "fly"], tmp_path)
+    assert proc.returncode == 2 and "unknown command 'fly'" in proc.stderr
