@@ -81,16 +81,6 @@ def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
         [bdoc, "beta_c of the nominal gait itself"],
     )
 
-    f = ca.Function(
-        f"{pre}_characterize_beta", [bc, bnom], [beta_of_c], ["beta_c", "beta_nom"], ["beta"]
-    )
-    mod.add_function(
-        f,
-        "The characterization map's beta alone (the per-tick call of the closed loop).",
-        ["(torso angle at impact [rad], step length [m])", "nominal gait, " + bdoc],
-        [bdoc],
-    )
-
     if M in FAMILY_DEGREES:
         add_family_functions(mod, M, p)
 

@@ -235,7 +235,7 @@ typedef int (*rabbit_walk_fn)(const double** arg, double** res, long long int* i
 
 typedef struct {
   rabbit_walk_fn step, step1, du, u_io, monitor, hzd, speed, margins, speed_char, characterize,
-      characterize_beta, family, family_beta;
+      family, family_beta;
 } rabbit_walk_api;
 
 /* A plant whose dynamics differ from the controller's model (model mismatch): the model

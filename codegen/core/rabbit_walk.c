@@ -21,8 +21,7 @@ static int config_error(rabbit_walk* w, const char* what);
         rabbit_control_m##M##_u_io,                                                     \
         rabbit_control_m##M##_monitor,                                                  \
         rabbit_gait_m##M##_hzd, rabbit_gait_m##M##_speed, rabbit_gait_m##M##_margins,   \
-        rabbit_gait_m##M##_speed_char, rabbit_gait_m##M##_characterize,                 \
-        rabbit_gait_m##M##_characterize_beta, FAMILY,                                   \
+        rabbit_gait_m##M##_speed_char, rabbit_gait_m##M##_characterize, FAMILY,         \
         FAMILY_BETA                                                                   \
   }
 
@@ -86,7 +85,7 @@ static int call(rabbit_walk* w, rabbit_walk_fn f) {
                 : f == a->speed ? 4
                 : f == a->margins ? 5
                 : f == a->speed_char ? 6
-                : f == a->characterize || f == a->characterize_beta ? 7
+                : f == a->characterize ? 7
                 : f == a->family ? 8
                 : f == a->family_beta ? 9
                 : f == rabbit_impact_map || f == w->plant.impact_map ? 10
@@ -335,9 +334,9 @@ static int knob_beta(rabbit_walk* w, const double* k, double* beta) {
   if (w->cfg.knob_map == RABBIT_WALK_KNOBS_FAMILY) return family_beta(w, k, beta, NULL);
   w->arg[0] = k;
   w->arg[1] = w->cfg.beta_nom;
-  clear_res(w, 1);
+  clear_res(w, 2);
   w->res[0] = beta;
-  return call(w, w->api.characterize_beta);
+  return call(w, w->api.characterize);
 }
 
 int rabbit_walk_knobs(rabbit_walk* w, const double* k, double* beta, double* F, double* dF) {
