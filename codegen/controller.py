@@ -1,4 +1,4 @@
-"""Low-level FLBS controller with dynamic extension (SPEC section 6) for rabbit_control.c.
+"""Low-level FLBS controller with dynamic extension (docs/control.md) for rabbit_control.c.
 
 Closed-loop state x = (q, dq, u) (14): the torque u is a state of the dynamic controller.
 Outputs y = h0(q) - h_d(theta, beta(t)) with a time-varying gait beta(t) = beta + dbeta t
@@ -51,7 +51,7 @@ substep with index >= n is skipped by an if in C (casadi Function.conditional)."
 
 X_DOC = "closed-loop state x = (q1..q5 [rad], dq1..dq5 [rad/s], u1..u4 [N m])"
 GAINS_DOC = (
-    "per-channel gains (k[4], lambda1[4], lambda2[4], lambda3[4]) > 0 of SPEC section 6, "
+    "per-channel gains (k[4], lambda1[4], lambda2[4], lambda3[4]) > 0 (docs/control.md), "
     "channel i = output q_(i+2); flat index 4j + i for gain j (S_L mixes rad, rad/s, "
     "rad/s^2 as in the paper, so the gains carry no single unit)"
 )
@@ -209,7 +209,7 @@ def add_control_functions(mod: CModule, M: int, p: ModelParams) -> None:
     )
     mod.add(
         f"{pre}_vector_field",
-        "FLBS closed loop dx/dt = (dq, D^-1 (B (u + tau_dist) - C dq - G), du/dt) (SPEC 6).",
+        "FLBS closed loop dx/dt = (dq, D^-1 (B (u + tau_dist) - C dq - G), du/dt).",
         [xi, *common, taui, optsi],
         [
             ("dx", c.dx, "dx/dt = (dq [rad/s], ddq [rad/s^2], du/dt [N m/s])"),
