@@ -545,8 +545,14 @@ static int all_finite(const double* v, int n) {
   return 1;
 }
 
-/* The fall criteria at the current sample (sets the fall; returns 1 on a fall). */
-static int check(rabbit_walk* w) {
+/* The fall criteria at the current sample (sets the fall; returns 1 on a fall). contact: also
+ * the stance reaction's sign and friction cone (the model's own plant); an external plant
+ * judges its real contact itself, so rabbit_walk_control checks the kinematic criteria only. */
+static int check_fall(rabbit_walk* w, int contact);
+
+static int check(rabbit_walk* w) { return check_fall(w, 1); }
+
+static int check_fall(rabbit_walk* w, int contact) {
   const rabbit_walk_config* g = &w->cfg;
   const rabbit_walk_monitor* m = &w->mon;
   char d[RABBIT_WALK_DETAIL];
@@ -560,7 +566,7 @@ static int check(rabbit_walk* w) {
   } else if (w->x[5] <= g->theta_dot_min) {
     cause = RABBIT_WALK_FALL_THETA_DOT;
     snprintf(d, sizeof d, "dtheta/dt = %.4f rad/s <= %g rad/s", w->x[5], g->theta_dot_min);
-  } else if (m->grf[1] < g->normal_force_min) {
+  } else if (contact && m->grf[1] < g->normal_force_min) {
     cause = RABBIT_WALK_FALL_NORMAL_FORCE;
     snprintf(d, sizeof d, "stance normal force %.2f N < %g N", m->grf[1], g->normal_force_min);
   } else if (m->foot_p[1] < -g->scuff_depth) {
@@ -573,7 +579,7 @@ static int check(rabbit_walk* w) {
     cause = RABBIT_WALK_FALL_NO_IMPACT;
     snprintf(d, sizeof d, "no impact within %g s of the step start", g->max_step_time);
   }
-  if (cause == 0) return stance_slip(w, m, w->t, "at a control tick");
+  if (cause == 0) return contact ? stance_slip(w, m, w->t, "at a control tick") : 0;
   set_fall(w, w->t, cause, d);
   return 1;
 }
@@ -1166,7 +1172,7 @@ int rabbit_walk_control(rabbit_walk* w, const double* x_measured, double* u_now,
   memcpy(w->x, x_measured, 10 * sizeof(double));
   if ((rc = observe(w, w->x, w->beta, w->dbeta, &w->mon)) != 0) return rc;
   stats_add(w, w->x + 10, &w->mon);
-  if (check(w)) return RABBIT_WALK_FELL;
+  if (check_fall(w, 0)) return RABBIT_WALK_FELL;
   if ((rc = supervise(w)) != 0) return rc;
   w->sample_due = 1;
   emit_sample(w, out);

@@ -68,8 +68,22 @@ def os_error_line(exc: OSError) -> str:
     return f"{where}: {exc.strerror or exc}; check the path and its permissions"
 
 
+def _log_to_stderr() -> None:
+    """The library reports long steps (generating, compiling) through logging.getLogger
+    ("rabbit") at INFO; a command shows them on stderr (stdout stays for results, e.g. JSON)."""
+    import logging
+
+    log = logging.getLogger("rabbit")
+    if not log.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("rabbit: %(message)s"))
+        log.addHandler(handler)
+        log.setLevel(logging.INFO)
+
+
 def run(body, debug: bool) -> int:
     """Run body() -> exit status under the one error path."""
+    _log_to_stderr()
     try:
         return body()
     except KeyboardInterrupt as exc:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import json
+import logging
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,7 @@ from ._binding import CasadiFunction, NativeFunction
 from ._native import build_library, find_compiler
 
 BACKENDS = ("auto", "native", "casadi")
+log = logging.getLogger("rabbit")
 
 
 class StaleGeneratedCodeError(RuntimeError):
@@ -118,7 +120,7 @@ def _generated_dir_for(p: ModelParams) -> Path:
     if not (target / "manifest.json").is_file():
         from codegen.generate import generate
 
-        print(f"rabbit: generating C for model '{p.name}' into {target} (once)", flush=True)
+        log.info("generating C for model '%s' into %s (once)", p.name, target)
         generate(p.source, target)
     return target
 

@@ -9,12 +9,15 @@ generated name can never resolve to a libc function.
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+log = logging.getLogger("rabbit")
 
 CFLAGS = ("-O2", "-fPIC", "-std=c99", "-shared") + (
     ("-Wl,-Bsymbolic",) if sys.platform.startswith("linux") else ()
@@ -63,10 +66,7 @@ def build_library(gen_dir: Path, cache: Path, compiler: str, *, verbose: bool = 
         return target
     target_dir.mkdir(parents=True, exist_ok=True)
     if verbose:
-        print(
-            f"rabbit: compiling generated C from {gen_dir} (once; cached in {target_dir})",
-            file=sys.stderr,
-        )
+        log.info("compiling generated C from %s (once; cached in %s)", gen_dir, target_dir)
     fd, tmp = tempfile.mkstemp(suffix=suffix, dir=target_dir)
     os.close(fd)
     cmd = [compiler, *CFLAGS, "-o", tmp, *map(str, srcs), "-lm"]

@@ -4,10 +4,11 @@ Built-in scenarios live in rabbit/scenarios/NAME.toml (paper-step, paper-sine,
 paper-disturbance, SPEC section 8); any other file can be given by path. Every key is
 validated on load; errors name the file, the key and the problem.
 
-The `[plant]` table (`Plant`) holds the simulated robot to physics: engine = "rigid",
-model = "" (the controller's model), torque_limit = 150 N m (on by default; 0 = off),
-friction = 0.7 (mu) and contact = "strict" (a friction-cone violation is a fall with cause
-"slip") or "report" (counted). The older top-level `torque_limit` key still works: it sets
+The `[plant]` table (`Plant`) holds the simulated robot to physics: engine = "rigid" (or
+"mujoco", rabbit.mujoco_plant), model = "" (the controller's model), torque_limit = 150 N m
+(on by default; 0 = off), friction = 0.7 (mu) and contact = "strict" (a friction-cone
+violation is a fall with cause "slip") or "report" (counted). The older top-level
+`torque_limit` key still works: it sets
 plant.torque_limit (an error when [plant] gives a different one).
 """
 
@@ -27,7 +28,7 @@ SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 KNOBS = ("pace", "torso", "step_length")
 """Knob names: `pace` moves along a gait family (rabbit.gait.family); `torso` and
 `step_length` deform the gait (absolute on a single gait, offsets on a family)."""
-PLANT_ENGINES = ("rigid",)
+PLANT_ENGINES = ("rigid", "mujoco")
 PLANT_CONTACTS = ("strict", "report")
 ALPHA_MAX = 10.0
 """Largest accepted gain alpha1, alpha2 [1/s] of the adaptive law."""
@@ -177,8 +178,9 @@ class Disturbance:
 class Plant:
     """The simulated robot the controller walks, held to physics (the `[plant]` table).
 
-    engine: "rigid", the generated rigid-body model with impulsive impacts (the only engine
-    now; "mujoco" is planned). model: "" = the controller's own model, or another model file
+    engine: "rigid", the generated rigid-body model with impulsive impacts, or "mujoco",
+    the MuJoCo model of the same robot with soft near-rigid contact (rabbit.mujoco_plant;
+    needs `pip install mujoco`). model: "" = the controller's own model, or another model file
     (name or path, e.g. "rabbit-heavy-torso"): the plant walks with that model's dynamics,
     contact and impact map while the controller keeps its own (model mismatch; the plant's
     C is generated once into the cache). torque_limit [N m]: actuator saturation, the plant applies
@@ -409,15 +411,19 @@ def _check_table(path, name, obj) -> None:
     if isinstance(obj, LowLevel) and obj.substeps > 16:
         raise _err(path, "low_level.substeps", f"must be <= 16, got {obj.substeps}")
     if isinstance(obj, Plant):
-        if obj.engine == "mujoco":
-            raise _err(
-                path,
-                "plant.engine",
-                'the MuJoCo plant is not available yet; use engine = "rigid"',
-            )
         if obj.engine not in PLANT_ENGINES:
             allowed = ", ".join(repr(e) for e in PLANT_ENGINES)
             raise _err(path, "plant.engine", f"must be one of {allowed}, got {obj.engine!r}")
+        if obj.engine == "mujoco":
+            try:
+                import mujoco  # noqa: F401
+            except ImportError as exc:
+                raise _err(
+                    path,
+                    "plant.engine",
+                    f'"mujoco" needs the mujoco package ({exc}): pip install mujoco, or use '
+                    'engine = "rigid"',
+                ) from None
         if obj.model != "":
             from codegen.params import ModelFileError, load_model
 
@@ -430,6 +436,14 @@ def _check_table(path, name, obj) -> None:
         if obj.contact not in PLANT_CONTACTS:
             allowed = ", ".join(repr(c) for c in PLANT_CONTACTS)
             raise _err(path, "plant.contact", f"must be one of {allowed}, got {obj.contact!r}")
+
+
+def with_engine(sc: Scenario, engine: str, source: str = "--plant") -> Scenario:
+    """`sc` with plant.engine = engine, checked as a scenario's [plant] is (errors name
+    `source`)."""
+    plant = replace(sc.plant, engine=engine)
+    _check_table(source, "plant", plant)
+    return replace(sc, plant=plant)
 
 
 def _torque_limit(path, key, v) -> float:

@@ -51,7 +51,14 @@ from .results import (
     write_all,  # noqa: F401 (public through rabbit.simulate)
     write_json,
 )
-from .scenario import Scenario, ScenarioError, load_scenario, run_notes, run_warnings
+from .scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    run_notes,
+    run_warnings,
+    with_engine,
+)
 from .walk import HL_EXTERNAL, Core, Hook, Walker, WalkOutput
 
 
@@ -101,6 +108,8 @@ def simulate(
     command: list[str] | None = None,
     high_level: Hook | None = None,
     export_c: str | Path | None = None,
+    plant: str | None = None,
+    mujoco_timestep: float | None = None,
 ) -> dict:
     """Run a scenario; write its files into `out` (if given); return the summary dict.
 
@@ -108,7 +117,9 @@ def simulate(
     replaces the C high level and critic (the slow path): called every
     `high_level.update_period` with (Tick, Command), it sets beta, dbeta and tau_dist for
     the next period. `export_c`: also write the run's configuration for the C example
-    (examples/walker.c), which then prints the same steps.
+    (examples/walker.c), which then prints the same steps. `plant`: the plant engine
+    ("rigid" or "mujoco", rabbit.mujoco_plant), overriding the scenario's plant.engine;
+    `mujoco_timestep` [s]: MuJoCo's step (default rabbit.mjcf.TIMESTEP, 0.1 ms).
 
     `out` is written atomically (docs/results.md): the files go into a temporary folder
     beside it, which replaces `out` when the run is complete. A run that fails or is
@@ -118,6 +129,10 @@ def simulate(
     progress=False.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if plant is not None:
+        sc = with_engine(sc, plant)
+    if sc.plant.engine == "mujoco" and high_level is not None:
+        raise InputError("a research hook (high_level) needs the rigid plant engine")
     n_steps = steps if steps is not None else sc.steps
     if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral):
         raise InputError(f"--steps must be an integer, got {n_steps!r}")
@@ -202,9 +217,27 @@ def simulate(
     tty = sys.stderr.isatty()
     watch = _Watch(sc, reachable, n_steps, progress, tty, warn)
     start = time.perf_counter()
-    run = walker.run(n_steps, hook=high_level, on_step=watch)
+    if sc.plant.engine == "mujoco":
+        from .mjcf import TIMESTEP
+        from .mujoco_plant import mujoco_notes, mujoco_provenance, run_mujoco
+
+        run = run_mujoco(
+            walker,
+            load_library(sc.plant.model).params if sc.plant.model else g.library.params,
+            n_steps,
+            friction=sc.plant.friction,
+            torque_limit=sc.plant.saturation,
+            contact=sc.plant.contact,
+            timestep=TIMESTEP if mujoco_timestep is None else mujoco_timestep,
+            on_step=watch,
+        )
+        notes += mujoco_notes(run)
+    else:
+        run = walker.run(n_steps, hook=high_level, on_step=watch)
     wall = time.perf_counter() - start
     provenance["c_core"] = {"ticks": walker.state()["ticks"], "calls": walker.calls()}
+    if sc.plant.engine == "mujoco":
+        provenance["mujoco"] = mujoco_provenance(run)
     if progress and tty:
         print(file=sys.stderr)
     res = _results(sc, g, knobs, run, reachable, wall, notes)
@@ -526,6 +559,19 @@ def main(argv: list[str] | None = None) -> int:
         metavar="FILE",
         help="also write the run's configuration for the C example (examples/walker.c)",
     )
+    parser.add_argument(
+        "--plant",
+        default=None,
+        metavar="ENGINE",
+        help="plant engine: rigid or mujoco (default: the scenario's plant.engine)",
+    )
+    parser.add_argument(
+        "--mujoco-timestep",
+        type=float,
+        default=None,
+        metavar="S",
+        help="MuJoCo's step [s] with --plant mujoco (default 1e-4; a divisor of the 1 ms tick)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress (warnings still)")
     parser.add_argument("--debug", action="store_true", help="tracebacks for errors")
     args = parser.parse_args(argv)
@@ -542,6 +588,8 @@ def main(argv: list[str] | None = None) -> int:
             animation_steps=tuple(args.animate_steps) if args.animate_steps else None,
             command=["python", "-m", "rabbit.simulate", *(sys.argv[1:] if argv is None else argv)],
             export_c=args.export_c,
+            plant=args.plant,
+            mujoco_timestep=args.mujoco_timestep,
         )
         print(format_summary(summary))
         print(f"results in {args.out}/ (steps.csv, trajectory.npz, summary.json, figures)")

@@ -102,7 +102,8 @@ def test_report_matches_hzd_and_margins(gait):
     for key in REPORT_KEYS:
         assert key in rep, key
     hzd = gait.hzd()
-    np.testing.assert_array_equal(np.array(rep["alpha"]), gait.beta)
+    np.testing.assert_array_equal(np.array(rep["beta"]), gait.beta)
+    assert rep["alpha"] == rep["beta"]  # the older key, kept as an alias
     for key in ("step_length", "step_time", "speed", "delta2"):
         assert rep[key] == hzd[key]
     assert rep["theta_plus"] == gait.theta_plus and rep["theta_minus"] == gait.theta_minus

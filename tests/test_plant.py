@@ -70,7 +70,6 @@ def test_old_top_level_torque_limit_still_works(tmp_path):
 
 
 BAD_PLANT = {
-    "mujoco": ('[plant]\nengine = "mujoco"\n', r"'plant\.engine'.*MuJoCo.*not available.*rigid"),
     "engine": ('[plant]\nengine = "bullet"\n', r"'plant\.engine'.*one of 'rigid'.*'bullet'"),
     "model": ('[plant]\nmodel = "heavy"\n', r"'plant\.model'.*unknown model 'heavy'"),
     "torque negative": ("[plant]\ntorque_limit = -5\n", r"'plant\.torque_limit'.*>= 0"),

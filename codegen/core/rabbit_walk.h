@@ -347,8 +347,10 @@ int rabbit_walk_run(rabbit_walk* w, long n_steps, double t_end, rabbit_walk_outp
 /* An external plant (a physics engine the caller steps, e.g. MuJoCo): the controller alone.
  * Every control tick, call rabbit_walk_control with the measured (q, dq) (10 values, in
  * this walker's coordinates: the stance leg is the one that touched down last). It checks
- * the fall criteria on the measured state (the stance reaction and the friction cone use
- * the model's prediction there; the caller judges the real contact), runs the critic and
+ * the kinematic fall criteria on the measured state (hip, dtheta/dt, swing-foot depth, no
+ * impact, divergence; the stance reaction and the friction cone are the caller's to judge
+ * from its real contact, and the model's prediction of them is only recorded in the step
+ * statistics), runs the critic and
  * the high level as rabbit_walk_run does, writes one sample into out, and returns the
  * dynamic controller's torque: u_now at t and u_next, its value at t + dt along the model's
  * closed loop from the measured state. Apply u ramped from u_now to u_next, plus the

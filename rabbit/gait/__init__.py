@@ -292,7 +292,8 @@ class Gait:
         return {
             "name": self.name,
             "M": self.M,
-            "alpha": self.beta.tolist(),
+            "beta": self.beta.tolist(),
+            "alpha": self.beta.tolist(),  # the older name of beta, kept for compatibility
             "theta_plus": self.theta_plus,
             "theta_minus": self.theta_minus,
             "step_length": hzd["step_length"],

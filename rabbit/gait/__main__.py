@@ -73,7 +73,7 @@ def _report(args) -> int:
     c = rep["characterization"]
     print(f"  beta_c            torso {c['torso']:.4f} rad, step {c['step_length']:.4f} m")
     print("  alpha (rows q2..q5):")
-    for row in rep["alpha"]:
+    for row in rep["beta"]:
         print("    " + "  ".join(f"{v:8.4f}" for v in row))
     print("  margins:")
     for k, v in rep["margins"].items():

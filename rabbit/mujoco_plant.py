@@ -1,0 +1,497 @@
+"""The MuJoCo plant engine: the C core's controller walking the MuJoCo model of the robot.
+
+`run_mujoco(walker, params, n_steps, friction=..., torque_limit=...)` builds the MJCF of a
+model file (rabbit.mjcf: floating base rooted at foot a, point feet on a near-rigid contact,
+motors clamped at the torque limit), starts it at the walker's start state and walks it:
+
+* **Control.** Every control tick (dt = 1 ms, the walker's) the measured (q, dq) is read off
+  MuJoCo's joint state with `rabbit.mujoco_check.rabbit_state` (absolute link angles in the
+  current stance leg's coordinates) and handed to `Walker.control`, which runs the fall
+  checks on it, the critic and the high level, and returns (u_now, u_next, tau_dist). Over
+  the tick's 10 MuJoCo steps (0.1 ms) the motors get u ramped linearly from u_now to
+  u_next, each step the value at its midpoint (`ctrl_from_u` relabels the legs; MuJoCo
+  clamps ctrl to +-torque_limit), and tau_dist is added as a joint force (qfrc_applied,
+  not clamped, as the rigid plant adds it after the saturation). The controller
+  integrates its own u (the FLBS is a dynamic controller): u_next comes from the C core's
+  model along the closed loop from the measured state, never from MuJoCo.
+* **Touchdown.** After each MuJoCo step the swing foot's touch sensor is read. MuJoCo
+  computes a step's contact forces and sensors at the state the step starts from, so a
+  positive swing-foot force after the step from state x_k means the foot was in contact
+  at x_k (its contact margin makes that exactly "the foot point at or below the floor",
+  rabbit's y <= 0) and the strike impulse acted during the step. With the swing foot
+  ahead of the stance foot this is the touchdown: t_impact is the time the foot point
+  crossed the floor (back-extrapolated from x_k with the foot's velocity, at most one step
+  back) and x_pre is x_k moved back to t_impact (q - s dq, dq), in the old stance's
+  coordinates. The strike is over within that one step (rabbit.mjcf's contact,
+  tests/test_mujoco.py). `touchdown_at="tick"` (the default) tells the walker at the next
+  control tick, as a 1 kHz controller on a robot with foot switches would learn of it:
+  the tick's remaining MuJoCo steps run on with the motors' commands as they were, then
+  `Walker.touchdown(t_impact, x_pre, x_post)` gets x_post = the state measured at the tick
+  in the new stance's coordinates (the contact long resolved), the stance label flips,
+  and `Walker.control` runs on the same x_post. `touchdown_at="step"` tells it right
+  after the strike step (x_post = the state after it) and holds the walker's
+  re-initialized u for the rest of the tick; it leaves larger post-impact transients
+  (the re-initialized u carries the high-gain correction of the measured velocity error,
+  held open loop for up to 1 ms) and walks less far on paper-step. Nothing is reset:
+  MuJoCo's state after the touchdown is the one its contact produced.
+* **Contact checks** at every control tick, after the controller's own: the stance foot
+  must hold (speed <= `SLIP_SPEED` outside the first `STRIKE_WINDOW` of a step, and every
+  stance contact force inside the friction cone mu as MuJoCo reports it, mj_contactForce);
+  a violation is a slip: with contact = "strict" a fall with cause "slip", with "report"
+  it is counted (`contact[i]["slip_ticks"]` and the events list; the step records'
+  slip_ticks stay the controller's model-predicted count). The stance foot must carry
+  load: more than `LIFT_HEIGHT` above the floor, or no force on it during a whole tick
+  outside the strike window, is a fall "normal_force". The swing foot touching the floor
+  behind the stance foot (or at it) later than `LIFTOFF_GRACE` after the step start is a
+  foot scuff: a fall "scuff" (the rigid engine's scuff is also a fall). The hip, knees or
+  head at or below the floor is a fall "hip_low" (the controller's hip_low at 0.45 m comes
+  first); a non-finite MuJoCo state, "diverged". The controller checks hip_low,
+  theta_dot_reversed, no_impact (no touchdown within 2 s) and its model-predicted normal
+  force and friction cone on the measured state. The first cause ends the run, as in the
+  rigid engine; the result's `fall` names it.
+
+Accuracy. MuJoCo's implicitfast integrator is first order: in single support the tracking
+error ||(y, dy)|| grows to about 0.005 per step at 0.1 ms (0.0001 with RK4, whose soft
+strike is unusable), and each impact amplifies what reaches it. paper-step walks its
+1.0 m/s steps at 0.1 ms within 0.25 % of the demand; near the top of the reachable range
+(1.8 m/s) the post-impact transients drive the controller's predicted stance reaction to
+zero within some 10-30 steps (a fall "slip" or "normal_force" at the first tick of a step),
+whereas at a 25 us step (`timestep=2.5e-5`, about 1x real time on one core) all 110 steps
+walk. The rigid engine's numbers are the reference.
+
+The result (`MujocoOutput`) has what `Walker.run` returns (samples, steps, fall,
+interrupted) plus the contact events, per-step contact statistics and timings.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from codegen.params import ModelParams
+
+from ._cli import InputError
+from .mjcf import ACTUATOR_GEARS, TIMESTEP
+from .mujoco_check import build, ctrl_from_u, mujoco_state, rabbit_state, swing_foot_offset
+from .walk import Walker, WalkFall, WalkOutput
+
+SLIP_SPEED = 0.02
+"""[m/s] the stance foot's horizontal speed above which it slips (a held foot sphere rolls
+at 0.1 mm per radian of tibia rotation: about 0.3 mm/s)."""
+STRIKE_WINDOW = 2e-3
+"""[s] after a touchdown the new stance foot's speed and load are not judged (the strike)."""
+LIFTOFF_GRACE = 0.03
+"""[s] a swing-foot contact behind the stance foot this soon after the step start is the
+old stance foot lifting off, not a scuff."""
+LIFT_HEIGHT = 1e-3
+"""[m] the stance foot this high above the floor has left it."""
+CONE_TOLERANCE = 1e-6
+"""Relative slack on |F_t| <= mu F_n for MuJoCo's reported contact force."""
+NO_TORQUE_LIMIT = 1e9
+"""[N m] the motors' ctrl range when the scenario turns the torque limit off."""
+
+
+class MujocoUnavailableError(RuntimeError):
+    """The `mujoco` package is not installed."""
+
+
+def require_mujoco():
+    """The `mujoco` module, or MujocoUnavailableError naming `pip install mujoco`."""
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise MujocoUnavailableError(
+            f"the MuJoCo plant needs the mujoco package ({exc}): pip install mujoco"
+        ) from None
+    return mujoco
+
+
+@dataclass
+class MujocoOutput(WalkOutput):
+    """`Walker.run`'s output on the MuJoCo plant, plus what the contact did.
+
+    events: the contact events, each {time, step, kind ("slip", "scuff", "lift", ...),
+    detail}; contact: per closed step {step, max_stance_speed [m/s], max_stance_travel [m],
+    max_cone_ratio (MuJoCo's |F_t| / F_n on the stance foot), min_stance_force [N],
+    strike_steps (MuJoCo steps until the new stance foot is below 1 % of its strike speed),
+    slip_ticks}; wall_time [s], simulated_time [s], real_time_factor (simulated / wall),
+    mujoco_steps; settings: the MJCF options and thresholds used."""
+
+    events: list = field(default_factory=list)
+    contact: list = field(default_factory=list)
+    wall_time: float = 0.0
+    simulated_time: float = 0.0
+    real_time_factor: float = 0.0
+    mujoco_steps: int = 0
+    settings: dict = field(default_factory=dict)
+
+
+class _StepStats:
+    def __init__(self, index: int):
+        self.index = index
+        self.max_speed = 0.0
+        self.travel = 0.0
+        self.cone = 0.0
+        self.min_force = math.inf
+        self.strike_steps = 0
+        self.slip_ticks = 0
+
+    def record(self) -> dict:
+        return {
+            "step": self.index,
+            "max_stance_speed": self.max_speed,
+            "max_stance_travel": self.travel,
+            "max_cone_ratio": self.cone,
+            "min_stance_force": self.min_force,
+            "strike_steps": self.strike_steps,
+            "slip_ticks": self.slip_ticks,
+        }
+
+
+def run_mujoco(
+    walker: Walker,
+    params: ModelParams,
+    n_steps: int,
+    *,
+    friction: float = 0.7,
+    torque_limit: float | None = 150.0,
+    contact: str = "strict",
+    timestep: float = TIMESTEP,
+    on_step: Callable[[np.ndarray], None] | None = None,
+    mjcf_options: dict | None = None,
+    touchdown_at: str = "tick",
+) -> MujocoOutput:
+    """Walk `walker`'s controller on the MuJoCo model of `params` for n_steps touchdowns.
+
+    friction: the feet's mu; torque_limit [N m]: the motors' limit (None or 0: off);
+    contact: "strict" (a slip is a fall) or "report" (slips are counted); timestep [s]:
+    MuJoCo's step (the walker's dt must be a whole number of them); on_step: called with
+    the step records closed so far after each touchdown (progress); mjcf_options: more
+    keywords for rabbit.mjcf.to_mjcf (contact softness). Ctrl-C returns what was walked,
+    `interrupted` set. See the module docstring for the measurement, the touchdown and the
+    checks.
+    """
+    mujoco = require_mujoco()
+    if touchdown_at not in ("tick", "step"):
+        raise ValueError(f"touchdown_at must be 'tick' or 'step', got {touchdown_at!r}")
+    if contact not in ("strict", "report"):
+        raise ValueError(f"contact must be 'strict' or 'report', got {contact!r}")
+    limit = float(torque_limit) if torque_limit else NO_TORQUE_LIMIT
+    m, d = build(
+        params, friction=friction, torque_limit=limit, timestep=timestep, **(mjcf_options or {})
+    )
+    st = walker.state()
+    h = float(m.opt.timestep)
+    dt, sub = None, 0
+    x0 = st["x"]
+    stance = "a"
+    d.qpos[:], d.qvel[:] = mujoco_state(x0[:5], x0[5:10], params, stance="a")
+    d.time = st["t"]
+    mujoco.mj_forward(m, d)
+
+    touch = {"a": int(m.sensor("foot_a_touch").adr[0]), "b": int(m.sensor("foot_b_touch").adr[0])}
+    geom = {"a": m.geom("foot_a").id, "b": m.geom("foot_b").id}
+    floor = m.geom("floor").id
+    gears = np.asarray(ACTUATOR_GEARS, float)
+    dofs = np.array([m.jnt_dofadr[m.actuator_trnid[i, 0]] for i in range(m.nu)])
+    points = [m.body(n).id for n in ("femur_a", "torso", "femur_b")]  # knee a, hip, knee b
+    torso_len = params.torso.length
+    other = {"a": "b", "b": "a"}
+    strict = contact == "strict"
+
+    events: list[dict] = []
+    stats_all: list[dict] = []
+    fall: WalkFall | None = None
+    interrupted = False
+    t_step_start = float(st["t_step_start"])
+    step_index = int(st["step"])
+    stats = _StepStats(step_index)
+    foot_hold = None  # stance foot x at the end of the strike window
+    mj_steps = 0
+    force = np.zeros(6)
+
+    def feet(qpos, qvel, stance):
+        """(stance foot pos, vel, swing foot pos, vel) in world (x, z) from the joint state."""
+        q_a, dq_a = rabbit_state(qpos, qvel, "a")
+        off, doff = swing_foot_offset(q_a, dq_a, params)
+        pa, va = np.asarray(qpos[:2], float), np.asarray(qvel[:2], float)
+        pb, vb = pa + off, va + doff
+        return (pa, va, pb, vb) if stance == "a" else (pb, vb, pa, va)
+
+    def event(kind: str, detail: str, t: float) -> None:
+        events.append({"time": t, "step": step_index, "kind": kind, "detail": detail})
+
+    def fallen(cause: str, detail: str, t: float) -> WalkFall:
+        event(cause, detail, t)
+        return WalkFall(t, step_index, cause, detail)
+
+    def stance_contact() -> tuple[float, float, float]:
+        """MuJoCo's contact force on the stance foot in the last MuJoCo step (computed at
+        that step's start state): normal [N], tangential [N], largest |F_t| / F_n."""
+        fn, ft, ratio = 0.0, 0.0, 0.0
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if geom[stance] not in (c.geom1, c.geom2) or floor not in (c.geom1, c.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, i, force)
+            if force[0] > 0:
+                fn += force[0]
+                ft += math.hypot(force[1], force[2])
+                ratio = max(ratio, math.hypot(force[1], force[2]) / force[0])
+        return fn, ft, ratio
+
+    def controller_fall() -> WalkFall:
+        """The walker's fall, with MuJoCo's stance contact force of the last step."""
+        f = walker.fall()
+        fn, ft, _ = stance_contact()
+        event(
+            f.cause,
+            f"{f.detail} (controller); MuJoCo's stance contact then: F_n = "
+            f"{fn:.1f} N, |F_t| = {ft:.1f} N",
+            f.time,
+        )
+        return f
+
+    def contact_check(t: float) -> WalkFall | None:
+        """The engine's checks on the state at a control tick."""
+        nonlocal foot_hold
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return fallen("diverged", "the MuJoCo state is not finite", t)
+        ps, vs, _, _ = feet(d.qpos, d.qvel, stance)
+        low = min(float(d.xpos[b][2]) for b in points)
+        hip = d.xpos[points[1]]
+        q3 = math.pi / 2 + float(np.sum(d.qpos[2:5]))  # torso's absolute angle
+        head_z = float(hip[2]) + torso_len * math.sin(q3)
+        if min(low, head_z) <= 0.0:
+            return fallen(
+                "hip_low",
+                f"the hip, a knee or the head touched the floor (z = {min(low, head_z):.4f} m)",
+                t,
+            )
+        settled = t - t_step_start >= STRIKE_WINDOW
+        if ps[1] > LIFT_HEIGHT:
+            return fallen(
+                "normal_force",
+                f"the stance foot left the floor: {ps[1] * 1e3:.2f} mm above it",
+                t,
+            )
+        fn_total, _, ratio = stance_contact()
+        stats.cone = max(stats.cone, ratio)
+        if not settled:
+            return None
+        stats.min_force = min(stats.min_force, fn_total)
+        if stance_load_seen[0] == 0.0:
+            return fallen(
+                "normal_force",
+                f"no load on the stance foot for a whole tick ({dt * 1e3:g} ms)",
+                t,
+            )
+        speed = abs(float(vs[0]))
+        stats.max_speed = max(stats.max_speed, speed)
+        if foot_hold is None:
+            foot_hold = float(ps[0])
+        stats.travel = max(stats.travel, abs(float(ps[0]) - foot_hold))
+        slip = None
+        if speed > SLIP_SPEED:
+            slip = f"stance foot sliding at {speed:.4f} m/s > {SLIP_SPEED} m/s"
+        elif ratio > friction * (1.0 + CONE_TOLERANCE):
+            slip = f"MuJoCo stance contact |F_t| / F_n = {ratio:.4f} > mu = {friction}"
+        if slip is not None:
+            stats.slip_ticks += 1
+            if strict:
+                return fallen("slip", slip + f" at t = {t:.4f} s", t)
+            event("slip", slip, t)
+        return None
+
+    pending = None  # a touchdown not yet told to the walker: (t_impact, x_pre, new stance, v)
+
+    def land() -> WalkFall | None:
+        """Tell the walker of the pending touchdown (x_post: the state now); flip the stance."""
+        nonlocal pending, stance, step_index, t_step_start, stats, foot_hold
+        t_imp, x_pre, new, v_strike = pending
+        pending = None
+        qn, dqn = rabbit_state(d.qpos, d.qvel, new)
+        stats_all.append(stats.record())
+        if not walker.touchdown(t_imp, x_pre, np.concatenate([qn, dqn])):
+            return controller_fall()
+        stance = new
+        step_index += 1
+        t_step_start = t_imp
+        stats = _StepStats(step_index)
+        stats.strike_steps = _strike_steps(feet(d.qpos, d.qvel, stance)[1], v_strike)
+        foot_hold = None
+        return None
+
+    stance_load_seen = [0.0]  # the largest stance-foot force over the last tick
+    prev_qpos, prev_qvel = d.qpos.copy(), d.qvel.copy()
+    wall0 = time.perf_counter()
+    t = float(st["t"])
+    try:
+        while True:
+            if pending is not None:  # touchdown_at == "tick": the touchdown of the last tick
+                fall = land()
+                if fall is not None:
+                    break
+                records = walker.external_output().steps
+                if on_step is not None:
+                    on_step(records)
+                if len(records) >= n_steps:
+                    break
+            q, dq = rabbit_state(d.qpos, d.qvel, stance)
+            out = walker.control(np.concatenate([q, dq]))
+            if out is None:
+                fall = controller_fall()
+                break
+            if dt is None:  # the walker's control period: control advanced its time by it
+                dt = walker.state()["t"] - t
+                sub = int(round(dt / h))
+                if sub < 1 or abs(sub * h - dt) > 1e-9 * dt:
+                    raise InputError(
+                        f"the MuJoCo timestep {h:g} s does not divide the control period "
+                        f"{dt:g} s; give a divisor (e.g. 1e-4 or 2.5e-5)"
+                    )
+            if mj_steps > 0:
+                fall = contact_check(t)
+                if fall is not None:
+                    break
+            u0, u1, tau = out
+            d.qfrc_applied[dofs] = gears * ctrl_from_u(tau, stance)
+            stance_load_seen[0] = 0.0
+            held = None  # u re-initialized at a touchdown within this tick
+            closed = False
+            old_stance = stance
+            for i in range(sub):
+                if held is None:
+                    u = u0 + (u1 - u0) * ((i + 0.5) / sub)
+                    d.ctrl[:] = ctrl_from_u(u, stance)
+                prev_qpos[:] = d.qpos
+                prev_qvel[:] = d.qvel
+                mujoco.mj_step(m, d)
+                mj_steps += 1
+                tk = t + i * h  # the time of the state this step started from
+                swing = other[stance]
+                if d.sensordata[touch[stance]] > stance_load_seen[0]:
+                    stance_load_seen[0] = float(d.sensordata[touch[stance]])
+                if d.sensordata[touch[swing]] <= 0.0:
+                    continue
+                ps, vs, pw, vw = feet(prev_qpos, prev_qvel, stance)
+                if pw[0] - ps[0] <= 0.0:
+                    if tk - t_step_start > LIFTOFF_GRACE:
+                        fall = fallen(
+                            "scuff",
+                            f"the swing foot touched the floor {ps[0] - pw[0]:.4f} m behind the "
+                            f"stance foot, {tk - t_step_start:.3f} s into the step",
+                            tk,
+                        )
+                        break
+                    continue
+                # the touchdown: the swing foot ahead of the stance foot met the floor
+                qa, dqa = rabbit_state(prev_qpos, prev_qvel, stance)
+                z = float(pw[1])  # the foot point's height above the floor (<= 0 here)
+                back = min(max(z / vw[1], 0.0), h) if vw[1] < 0 else 0.0
+                pending = (tk - back, np.concatenate([qa - back * dqa, dqa]), swing, vw)
+                if touchdown_at == "tick":
+                    break  # the tick's last steps run on; the controller hears of it at t + dt
+                fall = land()
+                if fall is not None:
+                    break
+                held = walker.state()["x"][10:14].copy()
+                d.ctrl[:] = ctrl_from_u(held, stance)
+                d.qfrc_applied[dofs] = gears * ctrl_from_u(tau, stance)
+                closed = True
+            if pending is not None and fall is None:  # touchdown_at == "tick"
+                for _ in range(i + 1, sub):
+                    d.ctrl[:] = ctrl_from_u(u0 + (u1 - u0) * ((_ + 0.5) / sub), old_stance)
+                    mujoco.mj_step(m, d)
+                    mj_steps += 1
+            if fall is not None:
+                break
+            t = t + dt
+            if closed:
+                records = walker.external_output().steps
+                if on_step is not None:
+                    on_step(records)
+                if len(records) >= n_steps:
+                    break
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - wall0
+    ext = walker.external_output()
+    if fall is None:
+        fall = ext.fall
+    sim = float(d.time - st["t"])
+    return MujocoOutput(
+        samples=ext.samples,
+        steps=ext.steps,
+        fall=fall,
+        interrupted=interrupted,
+        events=events,
+        contact=stats_all,
+        wall_time=wall,
+        simulated_time=sim,
+        real_time_factor=sim / wall if wall > 0 else math.inf,
+        mujoco_steps=mj_steps,
+        settings={
+            "timestep": h,
+            "control_period": dt,
+            "friction": friction,
+            "torque_limit": torque_limit,
+            "contact": contact,
+            "solref": m.geom_solref[geom["a"]].tolist(),
+            "solimp": m.geom_solimp[geom["a"]].tolist(),
+            "slip_speed": SLIP_SPEED,
+            "strike_window": STRIKE_WINDOW,
+            "liftoff_grace": LIFTOFF_GRACE,
+            "lift_height": LIFT_HEIGHT,
+        },
+    )
+
+
+def _strike_steps(v_now, v_strike) -> int:
+    """0 when the new stance foot is below 1 % of its strike speed when the walker is told
+    of the touchdown, else 1 (the strike is judged over the strike window)."""
+    speed0 = float(np.linalg.norm(v_strike))
+    return 0 if float(np.linalg.norm(v_now)) < 0.01 * max(speed0, 1e-12) else 1
+
+
+def mujoco_notes(run: MujocoOutput) -> list[str]:
+    """Lines for a run's notes: what MuJoCo's contact did (slips, the worst stance foot)."""
+    out = []
+    slips = [e for e in run.events if e["kind"] == "slip"]
+    if slips:
+        out.append(
+            f"MuJoCo plant: the stance foot slipped in {len(slips)} control ticks (first at "
+            f"t = {slips[0]['time']:.3f} s, step {slips[0]['step']}: {slips[0]['detail']})"
+        )
+    if run.contact:
+        speed = max(c["max_stance_speed"] for c in run.contact)
+        travel = max(c["max_stance_travel"] for c in run.contact)
+        out.append(
+            f"MuJoCo plant: {run.real_time_factor:.2f}x real time; stance foot at most "
+            f"{speed * 1e3:.2f} mm/s and {travel * 1e3:.3f} mm from where it settled"
+        )
+    return out
+
+
+def mujoco_provenance(run: MujocoOutput) -> dict:
+    """The MuJoCo run's settings, timings and contact summary (for summary.json)."""
+    import mujoco
+
+    contact = run.contact
+    return {
+        "version": mujoco.__version__,
+        **run.settings,
+        "mujoco_steps": run.mujoco_steps,
+        "wall_time": run.wall_time,
+        "simulated_time": run.simulated_time,
+        "real_time_factor": run.real_time_factor,
+        "events": run.events[:50],
+        "max_stance_speed": max((c["max_stance_speed"] for c in contact), default=None),
+        "max_stance_travel": max((c["max_stance_travel"] for c in contact), default=None),
+        "max_cone_ratio": max((c["max_cone_ratio"] for c in contact), default=None),
+        "slip_ticks": sum(c["slip_ticks"] for c in contact),
+    }

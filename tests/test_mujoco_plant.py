@@ -1,0 +1,166 @@
+"""The MuJoCo plant engine (rabbit.mujoco_plant): the C core's controller on the MuJoCo robot.
+
+* paper-step's first steps (demand 1.0 m/s) walk on MuJoCo without a fall, at the demanded
+  speed: measured within 0.25 % per step at the default 0.1 ms step (bound 1 %), with the
+  stance foot held (below 1 mm/s, 0.1 mm of travel: the foot sphere rolling);
+* the same steps agree with the C core's own rigid loop to 1 %;
+* slips are detected and named;
+* the CLI runs `--plant mujoco` and `[plant] engine = "mujoco"`, writes the plant engine
+  into summary.json, and refuses a bad engine name (and "mujoco" without the package).
+"""
+
+from __future__ import annotations
+
+import builtins
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import requires_gcc
+
+mujoco = pytest.importorskip("mujoco")
+
+from rabbit import walk_config  # noqa: E402
+from rabbit.gait import load_gait  # noqa: E402
+from rabbit.hybrid import HybridOptions  # noqa: E402
+from rabbit.knobs import knob_map  # noqa: E402
+from rabbit.mujoco_plant import SLIP_SPEED, MujocoOutput, run_mujoco  # noqa: E402
+from rabbit.reachable import reachable_range  # noqa: E402
+from rabbit.scenario import Demand, Plant, Scenario, ScenarioError, load_scenario  # noqa: E402
+from rabbit.simulate import simulate  # noqa: E402
+from rabbit.walk import Core, Walker  # noqa: E402
+
+pytestmark = requires_gcc
+REPO = Path(__file__).resolve().parent.parent
+STEPS = 6
+
+
+@pytest.fixture(scope="module")
+def family():
+    return load_gait("family")
+
+
+def _walker(family, v=1.0, friction=0.7):
+    sc = Scenario(name="t", knobs=("pace",), demand=Demand(initial=v))
+    knobs = knob_map(family, sc.high_level)
+    reach = reachable_range(knobs, sc.knobs, sc.high_level)
+    opts = HybridOptions(torque_limit=150.0, friction=friction)
+    cfg = walk_config.scenario(Core.of(family.library), sc, knobs, opts, reach)
+    return Walker(family.library, cfg)
+
+
+def test_paper_step_walks_on_mujoco():
+    summary = simulate("paper-step", steps=8, plant="mujoco", progress=False, figures=False)
+    assert not summary["fell"], summary.get("fall")
+    seg = summary["segments"][0]
+    print(f"paper-step on MuJoCo: {seg}; {summary['mujoco']['real_time_factor']:.2f}x real time")
+    assert summary["plant"]["engine"] == "mujoco"
+    assert summary["mujoco"]["slip_ticks"] == 0 and not summary["mujoco"]["events"]
+    # measured: the stance foot at most 0.8 mm/s and 0.06 mm from where it settled
+    assert summary["mujoco"]["max_stance_speed"] < 0.1 * SLIP_SPEED
+    assert summary["mujoco"]["max_stance_travel"] < 1e-4
+    assert abs(seg["settled_speed"] - 1.0) <= 0.01
+
+
+def test_mujoco_walks_like_the_rigid_core_loop(family):
+    rigid = _walker(family).run(STEPS)
+    out = run_mujoco(_walker(family), family.library.params, STEPS, friction=0.7)
+    assert isinstance(out, MujocoOutput)
+    assert out.fall is None and not out.interrupted
+    v_mj, v_rigid = out.steps["average_speed"], rigid.steps["average_speed"]
+    print(f"MuJoCo {np.round(v_mj, 4)} vs rigid {np.round(v_rigid, 4)}")
+    assert len(v_mj) == STEPS
+    # measured: within 0.25 % of each other and of the demand
+    np.testing.assert_allclose(v_mj, v_rigid, rtol=1e-2)
+    np.testing.assert_allclose(v_mj, 1.0, rtol=1e-2)
+    np.testing.assert_allclose(out.steps["step_length"], rigid.steps["step_length"], rtol=1e-2)
+    assert np.isfinite(out.samples["x"]).all()
+    assert len(out.contact) == STEPS and out.mujoco_steps > 0
+    assert all(c["strike_steps"] == 0 for c in out.contact[1:])  # the strike is over at once
+    assert out.real_time_factor > 0 and out.simulated_time == pytest.approx(
+        out.steps["t_impact"][-1], abs=2e-3
+    )
+
+
+def test_touchdown_at_the_step_also_walks(family):
+    """The alternative: tell the walker at the MuJoCo step after the strike, hold its
+    re-initialized u for the rest of the tick."""
+    out = run_mujoco(_walker(family), family.library.params, 3, touchdown_at="step")
+    assert out.fall is None
+    np.testing.assert_allclose(out.steps["average_speed"], 1.0, rtol=1e-2)
+
+
+def test_low_friction_is_a_slip(family):
+    """mu = 0.3 is below the gait's stance friction ratio (0.34): strict contact ends the
+    run as a slip in the first step."""
+    out = run_mujoco(_walker(family, friction=0.3), family.library.params, 3, friction=0.3)
+    assert out.fall is not None and out.fall.cause == "slip", out.fall
+    assert out.fall.step == 0
+
+
+def test_engine_in_a_scenario_file(tmp_path):
+    path = tmp_path / "s.toml"
+    text = (REPO / "rabbit" / "scenarios" / "paper-step.toml").read_text()
+    path.write_text(text + '\n[plant]\nengine = "mujoco"\n')
+    assert load_scenario(path).plant.engine == "mujoco"
+    path.write_text(text + '\n[plant]\nengine = "bullet"\n')
+    with pytest.raises(ScenarioError, match=r"'plant\.engine'.*one of 'rigid', 'mujoco'"):
+        load_scenario(path)
+
+
+def test_mujoco_engine_without_the_package_names_pip(monkeypatch, tmp_path):
+    real_import = builtins.__import__
+
+    def no_mujoco(name, *args, **kw):
+        if name == "mujoco":
+            raise ImportError("No module named 'mujoco'")
+        return real_import(name, *args, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", no_mujoco)
+    path = tmp_path / "s.toml"
+    path.write_text('name = "x"\n[plant]\nengine = "mujoco"\n')
+    with pytest.raises(ScenarioError, match="pip install mujoco"):
+        load_scenario(path)
+    assert Plant().engine == "rigid"
+
+
+def _cli(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "rabbit.simulate", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
+
+
+def test_cli_plant_mujoco(tmp_path):
+    out = tmp_path / "run"
+    r = _cli(
+        "--scenario", "paper-step", "--steps", "4", "--plant", "mujoco", "--out", str(out),
+        "--no-figures", cwd=tmp_path,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = (out / "steps.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 4
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["plant"]["engine"] == "mujoco"
+    assert summary["mujoco"]["timestep"] == 1e-4 and summary["mujoco"]["real_time_factor"] > 0
+    assert not summary["fell"]
+
+
+def test_cli_refuses_a_bad_engine(tmp_path):
+    r = _cli(
+        "--scenario", "paper-step", "--steps", "2", "--plant", "bullet", "--out",
+        str(tmp_path / "x"), "--no-figures", cwd=tmp_path,
+    )  # fmt: skip
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:"), r.stderr
+    assert "--plant" in lines[0] and "'bullet'" in lines[0] and "'mujoco'" in lines[0]
+    assert not (tmp_path / "x").exists()
