@@ -336,6 +336,33 @@ def save_npz(path: Path, arrays: dict, level: int = 1, worth: float = 0.9) -> No
             )
 
 
+def load(out_dir: Path | str, *, pandas: bool = False):
+    """A run's result folder read back (rabbit.run_files.Run): steps (column -> array),
+    trajectory (name -> array at the control rate) and summary (summary.json). With
+    pandas=True: (steps DataFrame, trajectory DataFrame with vector columns split into
+    q1..q5 etc., summary dict), when pandas is installed."""
+    from .run_files import load_run
+
+    run = load_run(Path(out_dir))
+    if not pandas:
+        return run
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError(
+            "rabbit.results.load(..., pandas=True) needs pandas: pip install pandas"
+        ) from None
+    columns = {}
+    for name, arr in run.trajectory.items():
+        a = np.asarray(arr)
+        if a.ndim == 1 and len(a) == len(run.trajectory["t"]):
+            columns[name] = a
+        elif a.ndim == 2 and len(a) == len(run.trajectory["t"]):
+            for j in range(a.shape[1]):
+                columns[f"{name}{j + 1}"] = a[:, j]
+    return pd.DataFrame(run.steps), pd.DataFrame(columns), run.summary
+
+
 def strict_json(doc: dict) -> str:
     """Strict JSON text (no NaN/inf: they become null, listed under `null_values`)."""
     nulls: list[str] = []
