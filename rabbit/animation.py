@@ -1,7 +1,7 @@
 """Stick-figure animation (GIF) and stroboscopic snapshots of a walking run.
 
 Reads DIR/trajectory.npz (required), DIR/steps.csv and DIR/summary.json (used when
-present; see rabbit.plots for the formats). Joint positions follow SPEC section 3: a link
+present; see rabbit.plots for the formats). Joint positions follow docs/control.md: a link
 of length l at absolute angle a spans l (-cos a, sin a); knee_st = l_t e(q1),
 hip = knee_st + l_f e(q2), head = hip + l_T e(q3), knee_sw = hip - l_f e(q4),
 foot_sw = knee_sw - l_t e(q5), all relative to the stance foot.
@@ -61,7 +61,7 @@ def _e(a: np.ndarray) -> np.ndarray:
 
 def joint_points(q: np.ndarray, params: ModelParams) -> np.ndarray:
     """Points (..., 6, 2) of the robot relative to its stance foot, for q of shape (..., 5):
-    stance foot, stance knee, hip, head, swing knee, swing foot (SPEC section 3)."""
+    stance foot, stance knee, hip, head, swing knee, swing foot."""
     q = np.asarray(q, dtype=float)
     lt, lf, lT = params.tibia.length, params.femur.length, params.torso.length
     foot = np.zeros(q.shape[:-1] + (2,))

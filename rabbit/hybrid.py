@@ -5,7 +5,7 @@ Per control tick of length dt (default 1 ms) one call of the generated
 h = dt / substeps) with the gait beta(t) = beta + dbeta (t - t_tick) moving linearly inside
 the tick. Between ticks a hook may change beta, dbeta and the disturbance tau_dist.
 
-Impact (SPEC section 3): the swing foot crosses y = 0 downward with x > 0. Its time t* is
+Impact: the swing foot crosses y = 0 downward with x > 0. Its time t* is
 located in the tick by Brent's method on g(s) = foot_y(x(t_k + s)), each g a call of the
 same C step over s (not over dt), to `event_tol` (default 1e-9 s). Then
 
@@ -15,7 +15,7 @@ same C step over s (not over dt), to `event_tol` (default 1e-9 s). Then
 and the rest of the tick is integrated from t*, so samples stay on the grid t0 + k dt.
 Re-initializing u is the default: the dynamic controller's u is continuous, but the
 constraint needs a jump in torque right after impact; keeping u makes S_L jump (~260-500 on
-the paper gait) and leaves a transient that biases the walked speed (SPEC section 9). On the
+the paper gait) and leaves a transient that biases the walked speed. On the
 shipped paper gait (564 N m right after impact) keeping u even pulls the stance normal force
 below zero right after the first impact, which this runtime reports as a fall.
 
@@ -53,7 +53,7 @@ CONTACT_MODES = ("strict", "report")
 
 @dataclass(frozen=True)
 class FLBSGains:
-    """Per-channel FLBS gains (SPEC section 6), channel i = output q_(i+2); all > 0.
+    """Per-channel FLBS gains, channel i = output q_(i+2); all > 0.
 
     lambda1 in z2 = dy + lambda1 y; lambda2 in S_L = lambda2 z2 + dz2/dt + z1; lambda3 and k
     in dS_L/dt = -z2 - lambda3 S_L - k sgn(S_L), so dV_L/dt = -sum(lambda1 z1^2 +

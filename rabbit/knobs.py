@@ -2,13 +2,13 @@
 
 A knob map turns a knob vector k into an impact-invariant beta with F(k) and dF/dk:
 
-* `GaitKnobs`: the characterization map around one gait (SPEC section 4), k = (torso angle
+* `GaitKnobs`: the characterization map around one gait, k = (torso angle
   at impact [rad], step length [m]);
 * `FamilyKnobs`: a gait family (rabbit.gait.family), k = (pace [m/s], torso angle offset
   [rad], step length offset [m]) from the family's interpolated member at that pace.
 
 `valid(k)` is the knob domain (torso angle and step length inside the scenario's bounds,
-the pace inside the members' range) and the orbit's validity verdict (SPEC section 5).
+the pace inside the members' range) and the orbit's validity verdict.
 """
 
 from __future__ import annotations

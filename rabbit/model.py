@@ -3,7 +3,7 @@
     D(q) ddq + C(q, dq) dq + G(q) = B (u + tau_dist)
 
 q are absolute link angles (stance tibia, stance femur, torso, swing femur, swing tibia),
-clockwise from the backward horizontal; the stance foot is the origin (SPEC section 3).
+clockwise from the backward horizontal; the stance foot is the origin.
 """
 
 from __future__ import annotations

@@ -10,10 +10,10 @@ gravity (0, -g, 0)), rooted at the stance foot:
              -> j3 hip (torso)  and  j4 hip (swing femur) -> j5 swing knee (swing tibia)
 
 Every joint is revolute about -z, so a positive joint angle turns its body clockwise, like
-the SPEC's angles. Each body's x axis runs along its link, away from its joint:
+rabbit's absolute angles. Each body's x axis runs along its link, away from its joint:
 
 * j1 has placement rotation Rz(pi): at r1 = 0 the stance tibia points along -x (the
-  backward horizontal), so its absolute SPEC angle is q1 = r1.
+  backward horizontal), so its absolute angle is q1 = r1.
 * j2 at (l_t, 0, 0) and j3 at (l_f, 0, 0) on their parents, no rotation: the stance femur
   and the torso point from their lower to their upper joint, q2 = r1 + r2, q3 = q2 + r3.
 * j4 at (l_f, 0, 0) on the stance femur with rotation Rz(pi): the swing femur's x axis
@@ -88,7 +88,7 @@ def build_pinocchio_model(p):
 
 
 def to_relative(q_abs) -> np.ndarray:
-    """Pinocchio's relative joint angles of absolute SPEC angles."""
+    """Pinocchio's relative joint angles of absolute angles."""
     return T_INV @ np.asarray(q_abs, dtype=float)
 
 

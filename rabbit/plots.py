@@ -9,7 +9,7 @@ The simulation CLI (`python -m rabbit.simulate --out DIR`) writes three files in
   impact; ``saturated`` = 1 when the high level was held at the border of the valid
   region; ``disturbed`` = 1 when a disturbance acted during the step.
 * ``trajectory.npz``: arrays at the control rate, `TRAJECTORY_ARRAYS` (required) and
-  `OPTIONAL_TRAJECTORY_ARRAYS`; q in the SPEC section 3 conventions (absolute angles,
+  `OPTIONAL_TRAJECTORY_ARRAYS`; q in the docs/control.md conventions (absolute angles,
   stance foot at the origin during each step, legs relabeled at every impact).
 * ``summary.json``: an object; used when present: ``scenario``, ``gait``, ``knobs``,
   ``disturbance`` ({first_step, n_steps, share, amplitude} or null), ``reachable``
@@ -65,8 +65,15 @@ from .run_files import (  # noqa: F401 (the run-file schema and loader, public h
 )
 
 DPI = 120
-TORQUE_REFERENCE_LIMIT = 150.0  # N m, SPEC section 2: the reference limit for margins
-CRITIC_THRESHOLDS = (0.2, 0.35, 0.55, 0.6)  # SPEC section 7: the rules on psi
+TORQUE_REFERENCE_LIMIT = 150.0  # N m: the actuator limit of the default plant ([plant])
+CRITIC_THRESHOLDS = (0.2, 0.35, 0.55, 0.6)  # the rules on psi (eq. 32)
+CRITIC_RULES = {
+    0.2: "below: alpha restored toward nominal",
+    0.35: "0.35-0.55, psi rising: alpha decays",
+    0.55: "",
+    0.6: "above: alpha = 0.01",
+}
+"""What each threshold of the critic's rules does (docs/control.md, critic agent)."""
 JOINTS = ("stance knee", "stance hip", "swing hip", "swing knee")
 LINK_NAMES = ("stance tibia", "stance femur", "torso", "swing femur", "swing tibia")
 
@@ -418,22 +425,25 @@ def plot_speed(run: Run) -> Figure:
     )
     top.plot(
         k,
-        s["v_recommended"],
-        color=COLOR_RECOMMENDED,
-        lw=1.2,
-        marker=".",
-        ms=4,
-        label="recommended $\\bar v = F(\\beta)$",
-    )
-    top.plot(
-        k,
         s["v_actual"],
         color=COLOR_ACTUAL,
         lw=0.9,
         marker="o",
-        ms=3.5,
+        ms=4,
         mfc="none",
+        zorder=3,
         label="actual (step length / step time)",
+    )
+    top.plot(  # above the actual speed, dashed: where both agree the blue still shows
+        k,
+        s["v_recommended"],
+        color=COLOR_RECOMMENDED,
+        lw=1.4,
+        ls="--",
+        marker=".",
+        ms=3,
+        zorder=4,
+        label="recommended $\\bar v = F(\\beta)$",
     )
     if "saturated" in s and np.any(s["saturated"] != 0):
         sat = s["saturated"] != 0
@@ -451,6 +461,10 @@ def plot_speed(run: Run) -> Figure:
             for step in k[sat]:
                 ax.axvspan(step - 0.5, step + 0.5, color=COLOR_SATURATED, alpha=0.08, lw=0)
     extra = _reachable_band(top, run)
+    if "saturated" in s and np.any(s["saturated"] != 0):
+        extra.append(
+            Patch(color=COLOR_SATURATED, alpha=0.2, lw=0, label="step held at the border (shaded)")
+        )
     extra += _shade_disturbance_steps(top, run) + _mark_changes_steps(top, run)
     extra += _mark_fall_steps(top, run)
     _shade_disturbance_steps(bottom, run)
@@ -684,21 +698,40 @@ def plot_critic(run: Run) -> Figure:
         ax_psi.text(
             1.002,
             level,
-            f"{level:g}",
+            f"{level:g}: {CRITIC_RULES[level]}",
             transform=ax_psi.get_yaxis_transform(),
             fontsize=7,
             color="0.4",
             va="center",
         )
+    if np.nanmax(np.abs(traj["psi"]), initial=0.0) < 1e-3:
+        ax_psi.text(
+            0.5,
+            0.5,
+            "psi stayed at 0: the low level tracked its constraints within the critic's dead "
+            "band, so alpha kept its nominal value",
+            transform=ax_psi.transAxes,
+            ha="center",
+            fontsize=9,
+            color="0.35",
+        )
     extra = _time_decorations(ax_psi, run)
-    extra.append(Line2D([], [], color="0.5", lw=0.7, ls="--", label="rule thresholds"))
+    extra.append(Line2D([], [], color="0.5", lw=0.7, ls="--", label="rule thresholds (eq. 32)"))
     _legend(ax_psi, extra, outside=True)
     ax_psi.set_ylabel("critic $\\psi$ [-]")
     ax_psi.set_ylim(-0.03, 1.03)
     ax_psi.grid(True, alpha=0.3)
     ax_psi.set_title(f"Critic agent — {run.title}")
 
-    if "alpha" in traj:
+    if "alpha" in traj and np.array_equal(traj["alpha"][:, 0], traj["alpha"][:, 1]):
+        ax_alpha.plot(
+            t,
+            traj["alpha"][:, 0],
+            color="tab:green",
+            lw=1.4,
+            label="$\\alpha_1 = \\alpha_2$ (the critic scales both alike)",
+        )
+    elif "alpha" in traj:
         ax_alpha.plot(t, traj["alpha"][:, 0], color="tab:green", lw=1.4, label="$\\alpha_1$")
         ax_alpha.plot(
             t, traj["alpha"][:, 1], color="tab:olive", lw=1.4, ls="--", label="$\\alpha_2$"

@@ -65,7 +65,7 @@ STEP_UNITS = {
 }
 TRAJECTORY_UNITS = {
     "t": ("s", "time at each control tick"),
-    "q": ("rad", "joint and absolute angles q1..q5 (SPEC section 3)"),
+    "q": ("rad", "joint and absolute angles q1..q5"),
     "dq": ("rad/s", "their rates"),
     "u": ("N m", "joint torques applied (after the plant's torque limit)"),
     "step": ("-", "step index of each tick"),

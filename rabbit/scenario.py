@@ -1,7 +1,7 @@
 """Scenarios as TOML files: demand, knobs, controller settings, disturbance, the plant.
 
 Built-in scenarios live in rabbit/scenarios/NAME.toml (paper-step, paper-sine,
-paper-disturbance, SPEC section 8); any other file can be given by path. Every key is
+paper-disturbance, docs/control.md); any other file can be given by path. Every key is
 validated on load; errors name the file, the key and the problem.
 
 The `[plant]` table (`Plant`) holds the simulated robot to physics: engine = "rigid" (or

@@ -1,8 +1,8 @@
 """rabbit.Gait: an impact-invariant Bezier VHC gait and its compiled hybrid zero dynamics.
 
-A gait is beta, 4 x (M+1) Bezier coefficients (rows q2..q5, SPEC section 4). Everything
+A gait is beta, 4 x (M+1) Bezier coefficients (rows q2..q5, docs/control.md). Everything
 numeric comes from the generated C (rabbit_gait_m<M>_*): the HZD fixed point, the speed
-map F(beta) (SPEC section 5) with its AD Jacobian, the characterization map
+map F(beta) with its AD Jacobian, the characterization map
 beta_c = (torso angle at impact, step length) -> beta, and the validity margins.
 """
 
@@ -38,7 +38,7 @@ class UnknownGaitError(KeyError):
 
 @dataclass(frozen=True)
 class Limits:
-    """Contact and actuator limits of the validity verdict (SPEC section 9)."""
+    """Contact and actuator limits of the validity verdict."""
 
     mu: float = DEFAULT_LIMITS[0]  # friction coefficient [-]
     min_normal_force: float = DEFAULT_LIMITS[1]  # [N]
@@ -286,7 +286,7 @@ class Gait:
         return {k: (v if k == "torque" else v.ravel()) for k, v in out.items()}
 
     def report(self, limits: Limits = Limits()) -> dict:
-        """The SPEC section 10 report: coefficients, fixed point, margins, verdict."""
+        """The docs/control.md report: coefficients, fixed point, margins, verdict."""
         hzd = self.hzd()
         m = self.margins(limits)
         return {

@@ -4,7 +4,7 @@ Members are optimized gaits (rabbit.gait.optimize, torso and step length free) a
 speeds, each started from its neighbour and pulled toward it by a proximity term, so that
 neighbours are close and the interpolation between them (rabbit.gait.family) stays valid.
 Members are optimized with a stance-friction margin below mu: where members sit on the
-friction limit, midpoints of their free data break it (SPEC section 11). After the ladder,
+friction limit, midpoints of their free data break it. After the ladder,
 every segment is checked on a dense grid of the speed knob; a segment with an invalid
 point gets a member at its middle, until every point is valid or the spacing reaches
 `min_spacing`.

@@ -2,7 +2,7 @@
 
 Decision variables: the pre-impact pose q- (on the guard) and the interior Bezier columns
 beta_2..beta_{M-1}; beta_0, beta_1 follow from the invariance map. Minimizes the mean square
-torque on the orbit subject to the speed target and contact validity (SPEC sections 5, 9),
+torque on the orbit subject to the speed target and contact validity,
 with margins on the optimizer's grid; the result is re-checked on the 65-node grid of the
 generated margins function before it is accepted. Speed targets far from the start are
 reached by continuation in small steps.
@@ -400,7 +400,7 @@ def free_start(target: GaitTarget, p: ModelParams) -> np.ndarray:
 
 
 TARGETS = {
-    # M = 3 cannot hold the paper's start point under 150 N m (SPEC section 9): the bound is
+    # M = 3 cannot hold the paper's start point under 150 N m: the bound is
     # raised and the peak torque is reported as a warning by the margins.
     # Stance friction is held well below mu at the nominal point so the torso knob has room.
     "paper": GaitTarget(
