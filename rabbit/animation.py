@@ -40,7 +40,7 @@ from .plots import (
 
 ANIMATION_FILE = "animation.gif"
 SNAPSHOTS_FILE = "snapshots.png"
-DEFAULT_STEPS = 4  # steps around the middle of the run animated by default
+DEFAULT_STEPS = 6  # steps animated by default (around the first demand change)
 MAX_FRAMES = 900  # refuse longer GIFs (30 s at 30 fps): they grow past ~5 MB
 
 STANCE_COLOR = "tab:blue"
@@ -160,11 +160,23 @@ def _model_params(summary: dict, model: str | Path | None) -> ModelParams:
     return load_model(name)
 
 
-def _default_steps(step: np.ndarray, count: int = DEFAULT_STEPS) -> tuple[int, int]:
-    """`count` consecutive steps around the middle of the run (inclusive range)."""
+def _default_steps(
+    step: np.ndarray, steps_table: dict | None = None, count: int = DEFAULT_STEPS
+) -> tuple[int, int]:
+    """The steps to animate by default (inclusive range): around the first change of the
+    demand when the run has one (2 steps before it, `count` - 2 from it on), so the gait is
+    seen changing; else `count` consecutive steps around the middle of the run."""
     values = np.unique(step)
-    mid = len(values) // 2
-    a = max(0, mid - count // 2)
+    first = 0
+    if steps_table is not None and "v_desired" in steps_table and len(steps_table["step"]) > 1:
+        v = np.asarray(steps_table["v_desired"], dtype=float)
+        changed = np.flatnonzero(np.abs(np.diff(v)) > 1e-9)
+        if changed.size:
+            change_step = int(steps_table["step"][changed[0] + 1])
+            first = int(np.searchsorted(values, change_step)) - 2
+    if first <= 0:
+        first = len(values) // 2 - count // 2
+    a = min(max(0, first), max(len(values) - count, 0))
     b = min(len(values), a + count) - 1
     return int(values[a]), int(values[b])
 
@@ -348,7 +360,7 @@ def animate(
     dt_frame = gif_frame_interval(fps)
     step_of = traj["step"]
     if steps is None:
-        steps = _default_steps(step_of)
+        steps = _default_steps(step_of, steps_table)
     mask = _step_mask(step_of, steps)
 
     t_all = traj["t"]

@@ -550,7 +550,7 @@ def main(argv: list[str] | None = None) -> int:
         nargs=2,
         metavar=("FIRST", "LAST"),
         default=None,
-        help="step range of animation.gif (default: 4 mid steps)",
+        help="step range of animation.gif (default: 6 steps around the first demand change)",
     )
     parser.add_argument(
         "--export-c",
