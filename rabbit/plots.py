@@ -300,8 +300,24 @@ def _legend(ax, extra: list, outside: bool = False, anchor_x: float = 1.01, **kw
 # ---------------------------------------------------------------- figures
 
 
+def _arrow_and_impact(ax, xy: np.ndarray, color) -> None:
+    """Direction of travel at mid-step and the pre-impact point (x) of one orbit."""
+    if len(xy) < 4:
+        return
+    m = len(xy) // 2
+    ax.annotate(
+        "",
+        xy=xy[m + 1],
+        xytext=xy[m - 1],
+        arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.4, "mutation_scale": 14},
+        zorder=4,
+    )
+    ax.plot(*xy[-1], marker="x", ms=7, mew=1.8, color=color, zorder=5)
+
+
 def plot_phase_portraits(run: Run) -> Figure:
-    """q1, q2, q3 against their velocities, one closed orbit per step (paper fig. 3).
+    """q1..q5 against their velocities, one orbit per step (paper fig. 3), with the
+    direction of travel (arrow) and the pre-impact point (x) of the highlighted orbits.
 
     Step demand: one color per demand segment, thin lines for its steps, a thick line for
     its last step (the orbit just before the next change). Continuous demand: each step
@@ -311,8 +327,11 @@ def plot_phase_portraits(run: Run) -> Figure:
     q, dq = traj["q"], traj["dq"]
     slices = step_slices(traj["step"])
     v_of_step = dict(zip(run.step_index.tolist(), run.steps["v_desired"].tolist()))
-    fig = _figure(15, 5.2)
-    axes = fig.subplots(1, 3)
+    fig = _figure(15, 8.5)
+    grid = fig.subplots(2, 3)
+    axes = list(grid.ravel()[:5])
+    legend_ax = grid.ravel()[5]
+    legend_ax.axis("off")
     piecewise = demand_is_piecewise_constant(run)
     handles: list = []
     if piecewise:
@@ -326,31 +345,32 @@ def plot_phase_portraits(run: Run) -> Figure:
 
         last_steps = {seg.last for seg in segments}
         for k, seg in enumerate(segments):
-            color = SEGMENT_COLORS(k % 10)
             handles.append(
                 Line2D(
                     [],
                     [],
-                    color=color,
-                    lw=1.0,
-                    alpha=0.6,
-                    label=f"{seg.v_desired:.2f} m/s, steps {seg.first}–{seg.last}",
+                    color=SEGMENT_COLORS(k % 10),
+                    lw=2.4,
+                    label=f"{seg.v_desired:.2f} m/s demand, steps {seg.first}–{seg.last}",
                 )
             )
-            handles.append(Line2D([], [], color=color, lw=2.6, label=f"  last step ({seg.last})"))
+        handles.append(Line2D([], [], color="0.5", lw=0.7, alpha=0.5, label="thin: each step"))
+        handles.append(Line2D([], [], color="0.3", lw=2.4, label="thick: the segment's last step"))
         for j, ax in enumerate(axes):
-            thin, thin_colors, thick, thick_colors = [], [], [], []
+            thin, thin_colors, thick = [], [], []
             for step, sl in slices:
                 xy = np.column_stack([q[sl, j], dq[sl, j]])
                 color = SEGMENT_COLORS(segment_of(step) % 10)
                 if step in last_steps:
-                    thick.append(xy)
-                    thick_colors.append(color)
+                    thick.append((xy, color))
                 else:
                     thin.append(xy)
                     thin_colors.append(color)
             ax.add_collection(LineCollection(thin, colors=thin_colors, lw=0.7, alpha=0.35))
-            ax.add_collection(LineCollection(thick, colors=thick_colors, lw=2.4, zorder=3))
+            lines, line_colors = [a for a, _ in thick], [c for _, c in thick]
+            ax.add_collection(LineCollection(lines, colors=line_colors, lw=2.4, zorder=3))
+            for xy, color in thick:
+                _arrow_and_impact(ax, xy, color)
     else:
         values = np.array([v_of_step.get(step, np.nan) for step, _ in slices])
         if "v_desired" in traj:  # steps past the table (an unfinished last step)
@@ -364,21 +384,24 @@ def plot_phase_portraits(run: Run) -> Figure:
             lines = [np.column_stack([q[sl, j], dq[sl, j]]) for _, sl in slices]
             ax.add_collection(LineCollection(lines[:-1], colors=colors[:-1], lw=0.7, alpha=0.6))
             ax.add_collection(LineCollection(lines[-1:], colors="black", lw=2.0, zorder=3))
+            if lines:
+                _arrow_and_impact(ax, lines[-1], "black")
         fig.colorbar(
             _scalar_mappable(norm), ax=axes, label="desired speed of the step [m/s]", shrink=0.9
         )
         handles.append(Line2D([], [], color="black", lw=2.0, label=f"last step ({slices[-1][0]})"))
+    handles.append(
+        Line2D([], [], ls="none", marker="x", color="0.2", mew=1.8, label="pre-impact state")
+    )
+    handles.append(Line2D([], [], ls="none", marker=">", color="0.2", label="direction of travel"))
     for j, ax in enumerate(axes):
         ax.autoscale_view()
         ax.set_xlabel(f"$q_{j + 1}$ ({LINK_NAMES[j]}) [rad]")
         ax.set_ylabel(f"$\\dot q_{j + 1}$ [rad/s]")
         ax.set_title(f"$q_{j + 1}$: {LINK_NAMES[j]}")
         ax.grid(True, alpha=0.3)
-    if piecewise:
-        fig.legend(handles=handles, loc="outside right upper", fontsize=8, title="demand")
-    else:
-        axes[0].legend(handles=handles, fontsize=8, loc="best")
-    fig.suptitle(f"Phase portraits, one orbit per step — {run.title}")
+    legend_ax.legend(handles=handles, loc="center", fontsize=9, title="orbits")
+    fig.suptitle(f"Phase portraits, one orbit per step (stance frame) — {run.title}")
     return fig
 
 
