@@ -41,6 +41,21 @@ STEP_COLUMNS = (
     "slip_ticks",
     "impact_slip",
 )
+REQUIRED_STEP_COLUMNS = (
+    "step",
+    "t_start",
+    "t_impact",
+    "step_length",
+    "v_actual",
+    "v_desired",
+    "v_recommended",
+    "torso",
+    "psi",
+    "alpha1",
+    "alpha2",
+)
+"""The columns a reader (rabbit.run_files) requires; the others of STEP_COLUMNS are optional
+(runs written by older versions lack some)."""
 STEP_UNITS = {
     "step": ("-", "step index, 0-based"),
     "t_start": ("s", "time of the step's start (the previous impact)"),

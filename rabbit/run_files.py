@@ -16,32 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
+from .results import REQUIRED_STEP_COLUMNS
+from .results import STEP_COLUMNS as WRITTEN_STEP_COLUMNS
+
 STEPS_FILE = "steps.csv"
 TRAJECTORY_FILE = "trajectory.npz"
 SUMMARY_FILE = "summary.json"
 
-STEP_COLUMNS = (
-    "step",
-    "t_start",
-    "t_impact",
-    "step_length",
-    "v_actual",
-    "v_desired",
-    "v_recommended",
-    "torso",
-    "psi",
-    "alpha1",
-    "alpha2",
-)
-OPTIONAL_STEP_COLUMNS = (
-    "pace",
-    "step_length_c",
-    "peak_abs_u",
-    "min_normal_force",
-    "max_friction_ratio",
-    "saturated",
-    "disturbed",
-)
+STEP_COLUMNS = REQUIRED_STEP_COLUMNS
+"""The columns every steps.csv has (older runs may lack the others)."""
+OPTIONAL_STEP_COLUMNS = tuple(c for c in WRITTEN_STEP_COLUMNS if c not in REQUIRED_STEP_COLUMNS)
 _INTEGER_COLUMNS = ("step", "saturated", "disturbed")
 
 # name -> allowed widths of the second axis (None: a 1-D array of length n)

@@ -33,8 +33,6 @@ from ._library import load_library
 from .gait import Gait, UnknownGaitError, gait_path, load_gait
 from .gait.family import GaitFamily
 from .hybrid import (
-    FLBSGains,
-    HybridOptions,
     HybridSimulator,
     post_impact_orbit_state,
 )
@@ -161,17 +159,7 @@ def simulate(
         warn(w)
         notes.append(w)
     notes += run_notes(sc, n_steps)
-    ll = sc.low_level
-    options = HybridOptions(
-        dt=ll.dt,
-        substeps=ll.substeps,
-        eps=ll.eps,
-        reinit_u_at_impact=ll.reinit_u_at_impact,
-        gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
-        torque_limit=sc.plant.saturation,
-        friction=sc.plant.friction,
-        contact=sc.plant.contact,
-    )
+    options = walk_config.hybrid_options(sc)
     core = Core.of(g.library)
     reachable = reachable_range(knobs, sc.knobs, sc.high_level)
     say(

@@ -38,6 +38,23 @@ the two cascaded critically damped stages delays a slow signal by 2 tau. The lea
 back, so a smooth demand (a sine) is not delayed by the shaping meant for steps."""
 
 
+def hybrid_options(sc: Scenario) -> HybridOptions:
+    """The low level and plant of a scenario as HybridOptions (the one place that maps them)."""
+    from .hybrid import FLBSGains, HybridOptions
+
+    ll = sc.low_level
+    return HybridOptions(
+        dt=ll.dt,
+        substeps=ll.substeps,
+        eps=ll.eps,
+        reinit_u_at_impact=ll.reinit_u_at_impact,
+        gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
+        torque_limit=sc.plant.saturation,
+        friction=sc.plant.friction,
+        contact=sc.plant.contact,
+    )
+
+
 def low_level(cfg: Config, M: int, o: HybridOptions) -> Config:
     """The low level, falls and plant of HybridOptions."""
     cfg["M"] = M

@@ -93,22 +93,11 @@ def warm(gait_name: str = "family", high_level: HighLevel | None = None, active=
 def run(sc: Scenario, steps: int) -> Outcome:
     """Walk scenario `sc` for `steps` steps (or to a fall) in the C core; the outcome."""
     from .. import walk_config
-    from ..hybrid import FLBSGains, HybridOptions
     from ..walk import Walker
 
     g = gait(sc.gait)
     knobs, reachable = knobs_and_range(sc.gait, sc.high_level, tuple(sc.knobs))
-    ll = sc.low_level
-    options = HybridOptions(
-        dt=ll.dt,
-        substeps=ll.substeps,
-        eps=ll.eps,
-        reinit_u_at_impact=ll.reinit_u_at_impact,
-        gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
-        torque_limit=sc.plant.saturation,
-        friction=sc.plant.friction,
-        contact=sc.plant.contact,
-    )
+    options = walk_config.hybrid_options(sc)
     cfg = walk_config.scenario(core(sc.gait), sc, knobs, options, reachable)
     out = Walker(g.library, cfg).run(int(steps))
     rows = out.steps
