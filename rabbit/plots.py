@@ -546,10 +546,22 @@ def _at_least_span(ax, span: float) -> None:
     ax.ticklabel_format(axis="y", useOffset=False)
 
 
+def _step_axis(run: Run) -> np.ndarray:
+    """Every sample's place on the step axis of speed.png: step k spans k - 0.5 .. k + 0.5
+    (its start to its impact); samples of an unfinished step are NaN (not drawn)."""
+    return run.trajectory["step"] - 0.5 + _step_phase(run)
+
+
+def _step_decorations(ax, run: Run) -> list:
+    return (
+        _shade_disturbance_steps(ax, run) + _mark_changes_steps(ax, run) + _mark_fall_steps(ax, run)
+    )
+
+
 def plot_characterization(run: Run) -> Figure:
-    """The characterization parameters beta_c over time (figs. 4, 6 right): torso angle
-    (with its forward lean in degrees) and step length (commanded when it is a knob,
-    measured always)."""
+    """The characterization parameters beta_c against the step (figs. 4, 6 right; the axis of
+    speed.png): the pace knob of a family, the torso angle (with its forward lean in degrees)
+    and the step length (commanded when it is a knob, measured always)."""
     traj, s = run.trajectory, run.steps
     columns = _beta_c_columns(run)
     pace = traj.get("pace")
@@ -561,14 +573,14 @@ def plot_characterization(run: Run) -> Figure:
         _plot_pace(axes[0], run)
     if "torso" in columns:
         ax_torso.plot(
-            traj["t"],
+            _step_axis(run),
             traj["beta_c"][:, columns["torso"]],
             color="tab:green",
             lw=1.4,
             label="$\\beta_c$ torso angle (control rate)",
         )
     ax_torso.plot(
-        s["t_impact"],
+        s["step"] + 0.5,
         s["torso"],
         ls="none",
         marker="o",
@@ -577,7 +589,7 @@ def plot_characterization(run: Run) -> Figure:
         color="darkgreen",
         label="at each impact (steps.csv)",
     )
-    extra = _time_decorations(ax_torso, run)
+    extra = _step_decorations(ax_torso, run)
     _legend(ax_torso, extra, outside=True, anchor_x=1.1)  # beside the lean axis
     ax_torso.set_ylabel("torso angle [rad]")
     lean = ax_torso.secondary_yaxis(
@@ -598,7 +610,7 @@ def plot_characterization(run: Run) -> Figure:
     if "step_length" in run.knobs:
         if "step_length" in columns:
             ax_len.plot(
-                traj["t"],
+                _step_axis(run),
                 traj["beta_c"][:, columns["step_length"]],
                 color="tab:brown",
                 lw=1.4,
@@ -606,7 +618,7 @@ def plot_characterization(run: Run) -> Figure:
             )
         if "step_length_c" in s:
             ax_len.plot(
-                s["t_impact"],
+                s["step"] + 0.5,
                 s["step_length_c"],
                 ls="none",
                 marker="o",
@@ -616,7 +628,7 @@ def plot_characterization(run: Run) -> Figure:
                 label="$\\beta_c$ at each impact",
             )
     ax_len.plot(
-        s["t_impact"],
+        s["step"] + 0.5,
         s["step_length"],
         ls="none",
         marker="x",
@@ -624,12 +636,12 @@ def plot_characterization(run: Run) -> Figure:
         color="0.25",
         label="measured (swing-foot x at impact)",
     )
-    _time_decorations(ax_len, run)
+    _step_decorations(ax_len, run)
     _legend(ax_len, [], outside=True)
     _at_least_span(ax_len, 0.01)
     _at_least_span(ax_torso, 0.02)
     ax_len.set_ylabel("step length [m]")
-    ax_len.set_xlabel("time [s]")
+    ax_len.set_xlabel("step (as in speed.png: step k spans k - 0.5 .. k + 0.5, impacts at k + 0.5)")
     ax_len.set_title(f"Step length ({knob_text})", fontsize=10)
     ax_len.grid(True, alpha=0.3)
     return fig
@@ -638,10 +650,12 @@ def plot_characterization(run: Run) -> Figure:
 def _plot_pace(ax, run: Run) -> None:
     """The gait-family knob: pace [m/s] (F at zero offsets equals the pace at every member)."""
     traj, s = run.trajectory, run.steps
-    ax.plot(traj["t"], traj["pace"], color="tab:purple", lw=1.4, label="pace knob (control rate)")
+    ax.plot(
+        _step_axis(run), traj["pace"], color="tab:purple", lw=1.4, label="pace knob (control rate)"
+    )
     if "pace" in s:
         ax.plot(
-            s["t_impact"],
+            s["step"] + 0.5,
             s["pace"],
             ls="none",
             marker="o",
@@ -650,7 +664,7 @@ def _plot_pace(ax, run: Run) -> None:
             color="indigo",
             label="at each impact (steps.csv)",
         )
-    extra = _time_decorations(ax, run)
+    extra = _step_decorations(ax, run)
     _legend(ax, extra, outside=True, anchor_x=1.1)
     _at_least_span(ax, 0.02)
     ax.set_ylabel("pace [m/s]")
