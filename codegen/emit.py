@@ -67,6 +67,19 @@ class Emitted:
         }
 
 
+def _cost(f) -> str:
+    """The kernel's scalar operation count: the function expanded to scalar operations (a
+    wrapper's own count only says how many calls it makes). Loops over substeps expand to all
+    their slots, which the doc of such a function explains."""
+    try:
+        ops = int(f.expand().n_instructions())
+    except Exception:  # not expandable (e.g. external calls): the wrapper's count
+        return f"{int(f.n_instructions())} wrapper instructions (not expandable)"
+    if f.is_a("SXFunction"):
+        return f"{ops} scalar operations"
+    return f"{ops} scalar operations when expanded ({int(f.n_instructions())} wrapper nodes)"
+
+
 def _dense(expr):
     return ca.densify(expr)
 
@@ -179,7 +192,7 @@ def _declaration(e: Emitted) -> list[str]:
         f" * Work: arg[{sizes['sz_arg']}] res[{sizes['sz_res']}] iw[{sizes['sz_iw']}] "
         f"w[{sizes['sz_w']}] (caller-owned: no heap, no globals; mem is ignored, pass 0)."
     )
-    doc.append(f" * Cost: {int(e.function.n_instructions())} instructions.")
+    doc.append(f" * Cost: {_cost(e.function)}.")
     doc.append(" * Returns 0 on success. */")
     macros = [f"#define {upper}_SZ_{k[3:].upper()} {v}" for k, v in sizes.items()]
     macros += [f"#define {upper}_N_IN {len(e.inputs)}", f"#define {upper}_N_OUT {len(e.outputs)}"]

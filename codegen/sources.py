@@ -29,6 +29,7 @@ GENERATOR_MODULES = (
     "model_calls",
     "model_functions",
     "params",
+    "plant_functions",
     "quadrature",
     "sources",
     "vhc",

@@ -149,6 +149,7 @@ static int plant_dx(rabbit_walk* w, const double* x, const double* beta, const d
   w->arg[1] = x + 5;
   w->arg[2] = u;
   w->arg[3] = w->tau;
+  w->arg[4] = w->plant.params; /* parametric plant: its last input (else unused) */
   clear_res(w, 1);
   w->res[0] = dx + 5;
   if ((rc = call(w, w->plant.forward_dynamics)) != 0) return rc;
@@ -230,8 +231,10 @@ static int observe(rabbit_walk* w, const double* x, const double* beta, const do
   const double lim = w->cfg.torque_limit;
   int i, rc = monitor(w, x, beta, dbeta, m);
   if (rc != 0 || !w->has_plant) return rc;
+  const double* params = w->plant.params; /* non-NULL: the last input of each function */
   w->arg[0] = x;
   w->arg[1] = x + 5;
+  w->arg[2] = params;
   clear_res(w, 2);
   w->res[0] = m->foot_p;
   w->res[1] = m->foot_v;
@@ -240,14 +243,17 @@ static int observe(rabbit_walk* w, const double* x, const double* beta, const do
     u[i] = lim > 0.0 ? (x[10 + i] > lim ? lim : (x[10 + i] < -lim ? -lim : x[10 + i])) : x[10 + i];
   w->arg[2] = u;
   w->arg[3] = w->tau;
+  w->arg[4] = params;
   clear_res(w, 1);
   w->res[0] = ddq;
   if ((rc = call(w, w->plant.forward_dynamics)) != 0) return rc;
   w->arg[2] = ddq;
+  w->arg[3] = params;
   clear_res(w, 1);
   w->res[0] = m->grf;
   if ((rc = call(w, w->plant.stance_force)) != 0) return rc;
   w->arg[0] = x;
+  w->arg[1] = params;
   clear_res(w, 2);
   w->res[0] = points;
   if ((rc = call(w, w->plant.kinematics)) != 0) return rc;
@@ -257,7 +263,19 @@ static int observe(rabbit_walk* w, const double* x, const double* beta, const do
 }
 
 void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant) {
-  w->has_plant = plant != NULL && plant->forward_dynamics != NULL;
+  const int par = plant != NULL && plant->params != NULL;
+  w->has_plant = plant != NULL && (plant->forward_dynamics != NULL || par);
+  w->plant.params = par ? plant->params : NULL;
+  if (par) { /* the parametric functions; NULL members: this library's */
+    w->plant.forward_dynamics =
+        plant->forward_dynamics ? plant->forward_dynamics : rabbit_plant_forward_dynamics;
+    w->plant.stance_force = plant->stance_force ? plant->stance_force : rabbit_plant_stance_force;
+    w->plant.swing_foot = plant->swing_foot ? plant->swing_foot : rabbit_plant_swing_foot;
+    w->plant.kinematics = plant->kinematics ? plant->kinematics : rabbit_plant_kinematics;
+    w->plant.impact_map = plant->impact_map ? plant->impact_map : rabbit_plant_impact_map;
+    observe(w, w->x, w->beta, w->dbeta, &w->mon);
+    return;
+  }
   w->plant.forward_dynamics = w->has_plant ? plant->forward_dynamics : rabbit_forward_dynamics;
   w->plant.stance_force = w->has_plant && plant->stance_force ? plant->stance_force : rabbit_stance_force;
   w->plant.swing_foot = w->has_plant && plant->swing_foot ? plant->swing_foot : rabbit_swing_foot;
@@ -990,6 +1008,7 @@ static int impact(rabbit_walk* w, double t_imp, const double* xm, const double* 
   int slip;
   w->arg[0] = xm;
   w->arg[1] = xm + 5;
+  w->arg[2] = w->plant.params; /* parametric plant: its last input (else unused) */
   clear_res(w, 4);
   w->res[0] = x_plus;
   w->res[1] = x_plus + 5;

@@ -240,10 +240,18 @@ typedef struct {
 
 /* A plant whose dynamics differ from the controller's model (model mismatch): the model
  * functions of another generated library of the same codegen (the same signatures and work
- * sizes), e.g. the robot with a heavier torso. NULL members: the controller's own. */
+ * sizes), e.g. the robot with a heavier torso. NULL members: the controller's own.
+ * params non-NULL: the members are parametric plant functions (rabbit_plant_*: the plain
+ * signature with the RABBIT_PLANT_N_PARAMS link parameters as the last input; NULL
+ * members: this library's rabbit_plant_*), called with params, which the caller keeps
+ * alive and unchanged while the walker uses the plant. */
 typedef struct {
   rabbit_walk_fn forward_dynamics, stance_force, swing_foot, kinematics, impact_map;
+  const double* params;
 } rabbit_walk_plant;
+
+/* The parametric plant's params: (torso, femur, tibia) x (length, mass, inertia, com). */
+#define RABBIT_PLANT_N_PARAMS 12
 
 /* Generated functions whose calls a walker counts (rabbit_walk_calls; names:
  * rabbit_walk_call_name): step, u_io, monitor, hzd, speed, margins, speed_char,
@@ -337,7 +345,9 @@ int rabbit_walk_set_state(rabbit_walk* w, double t, const double* x, const doubl
 
 /* Walk a plant other than the controller's model (after init, before running; NULL: the
  * controller's own model again). The plant's dynamics, contact force, swing foot, hip and
- * impact map replace the model's; the controller keeps its own model for du/dt and u_io. */
+ * impact map replace the model's; the controller keeps its own model for du/dt and u_io.
+ * With plant->params: the parametric plant of those link parameters (see rabbit_walk_plant;
+ * the pointer is kept, not the values). */
 void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant);
 
 /* Run until the walker has closed n_steps steps since init (n_steps < 0: no limit), t_end,

@@ -40,6 +40,11 @@ PLANT_FUNCTIONS = (
 )
 """The members of rabbit_walk_plant, in order."""
 
+PLANT_PARAM_FUNCTIONS = tuple(n.replace("rabbit_", "rabbit_plant_", 1) for n in PLANT_FUNCTIONS)
+"""The parametric plant functions (link parameters as the last input), in the same order."""
+N_PLANT_PARAMS = 12
+"""rabbit_walk_plant.params: (torso, femur, tibia) x (length, mass, inertia, com)."""
+
 FALL_NAMES = (
     "none",
     "hip_low",
@@ -393,11 +398,32 @@ class Walker:
             have = {k: max(f[k] for f in mine["functions"].values()) for k in need}
             if any(need[k] > have[k] for k in need):
                 raise WalkError(f"the plant's {n} needs work sizes {need} > {have}")
-        self._plant = (ctypes.c_void_p * len(names))(
-            *[ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names]
+        self._plant = (ctypes.c_void_p * (len(names) + 1))(  # the last member: params = NULL
+            *[ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names], None
         )
         self._plant_lib = lib
         self.core.lib.rabbit_walk_set_plant(self._w, ctypes.addressof(self._plant))
+
+    def set_plant_params(self, params) -> None:
+        """Walk the parametric plant of this walker's own library with the 12 link parameters
+        `params` ((torso, femur, tibia) x (length, mass, inertia, com), the order of
+        codegen.plant_functions.PLANT_PARAM_NAMES; gravity and actuators stay the model
+        file's): model mismatch without generating another model. The values are copied
+        into memory this walker owns; None: the controller's own model again."""
+        if params is None:
+            self.set_plant(None)
+            return
+        values = np.array(params, dtype=float).ravel()
+        if values.shape != (N_PLANT_PARAMS,) or not np.all(np.isfinite(values)):
+            raise WalkError(f"plant params: {N_PLANT_PARAMS} finite numbers, got {params!r}")
+        lib = self.core.lib
+        self._plant_params = (ctypes.c_double * N_PLANT_PARAMS)(*values)
+        self._plant = (ctypes.c_void_p * (len(PLANT_PARAM_FUNCTIONS) + 1))(
+            *[ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in PLANT_PARAM_FUNCTIONS],
+            ctypes.addressof(self._plant_params),
+        )
+        self._plant_lib = lib
+        lib.rabbit_walk_set_plant(self._w, ctypes.addressof(self._plant))
 
     def calls(self) -> dict[str, int]:
         """Calls of each generated function since init (the C core counts them)."""

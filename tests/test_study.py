@@ -285,3 +285,63 @@ def test_cli_runs_a_study(built, tmp_path, capsys):
     first = (out / "trials.csv").read_text()
     assert main([*argv, "--no-figures", "--quiet"]) == 0  # replaces its earlier result
     assert (out / "trials.csv").read_text() == first
+
+
+# --- the mismatch kind --------------------------------------------------------------------
+
+MISMATCH = dict(trials=4, seed=5, steps=8, progress=False, figures=False)
+"""A small mismatch study: 2 pairs (classes 0 and 5 %), model and measured feedback."""
+
+
+def test_mismatch_trial_is_pure_and_pairs_share_their_robot(built):
+    """A row depends on (params, index, seed) alone; trials 2k and 2k + 1 walk the same
+    perturbed plant with feedback model and measured; class 0 is the controller's model."""
+    from codegen.plant_functions import plant_param_vector
+    from rabbit.study import mismatch
+
+    p = dataclasses.replace(mismatch.MismatchParams(), steps=8)
+    mod = "rabbit.study.mismatch"
+    a = kinds.run_trial(mod, p, 6, 3)
+    assert json.dumps(a) == json.dumps(kinds.run_trial(mod, p, 6, 3))
+    b = kinds.run_trial(mod, p, 7, 3)
+    assert (a["feedback"], b["feedback"]) == ("model", "measured")
+    assert a["pair"] == b["pair"] == 3 and a["seed"] == b["seed"] == trial_seed(3, 3)
+    assert a["class"] == b["class"] == p.magnitudes[3]
+    cols = mismatch.PARAM_COLUMNS
+    assert [a[c] for c in cols] == [b[c] for c in cols]
+    base = plant_param_vector(closed_loop.gait(p.gait).library.params)
+    rel = np.array([a[c] for c in cols]) / np.array(base) - 1
+    m = p.magnitudes[3] / 100
+    assert np.all(np.abs(rel) <= m * np.array([mismatch.SCALES[k] for k in mismatch.KEYS] * 3))
+    assert np.any(rel != 0)
+    zero = kinds.run_trial(mod, p, 0, 3)
+    assert zero["class"] == 0 and [zero[c] for c in cols] == base
+    assert zero["survived"] == 1 and zero["speed_error"] < 1e-3
+    assert list(a) == list(mismatch.COLUMNS)
+
+
+def test_mismatch_pool_and_dask_give_the_same_rows(built, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    pool = runner.run_study("mismatch", out=tmp_path / "pool", workers=2, **MISMATCH)
+    cluster = distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    )
+    try:
+        dask = runner.run_study(
+            "mismatch", out=tmp_path / "dask", scheduler=cluster.scheduler_address, **MISMATCH
+        )
+    finally:
+        cluster.close()
+    a = (tmp_path / "pool" / "trials.csv").read_text()
+    assert a == (tmp_path / "dask" / "trials.csv").read_text()
+    rows = read_trials_csv(tmp_path / "pool" / "trials.csv")
+    assert [int(r["trial"]) for r in rows] == list(range(4))
+    assert [r["feedback"] for r in rows] == ["model", "measured"] * 2
+    assert set(pool["series"]) == {"model", "measured"}
+    assert pool["series"] == dask["series"]
+    assert pool["speed_error"] == dask["speed_error"]
+    assert pool["strict_contact"] == dask["strict_contact"]

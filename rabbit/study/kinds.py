@@ -27,7 +27,7 @@ import numpy as np
 
 KIND_MODULES: dict[str, str] = {
     "push": "rabbit.study.push",
-    # "mismatch": "rabbit.study.mismatch",  (random model parameters; planned)
+    "mismatch": "rabbit.study.mismatch",
 }
 """Study kinds: name -> the module defining `KIND`."""
 
