@@ -98,7 +98,7 @@ class HighLevel:
     integrates only while |e| is below it and the border is not reached.
     feedback: "model" (the paper: e = F(beta) - v_r, the walked speed is never measured) or
     "measured" (e = F(beta) - b - v_r, with b an estimate of F - v_walked updated at each
-    step whose F moved less than feedback_steady [m/s] since the previous step:
+    step where F and the walked speed moved less than feedback_steady [m/s] since the last:
     b += feedback_gain ((F - v_walked) - b); docs/control.md)."""
 
     alpha1: float = 0.3

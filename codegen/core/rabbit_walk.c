@@ -912,13 +912,18 @@ static int close_step(rabbit_walk* w, double t_imp, rabbit_walk_step* r) {
   if (w->has_last) {
     const double duration = t_imp - w->last_t_start;
     if (duration > 0) {
+      w->v_prev = w->v_walked;
+      w->has_prev_walked = w->has_walked;
       w->v_walked = (w->last_x + w->last_vx * (t_imp - w->last_t)) / duration;
       w->has_walked = 1;
     }
   }
-  /* measured feedback: the walked speed of a steady step corrects the model's F */
-  if (g->feedback != 0.0 && w->has_walked && w->has_F_closed &&
-      fabs(w->speed - w->F_closed) < g->feedback_steady)
+  /* measured feedback: the walked speed of a steady step corrects the model's F. Steady:
+   * both F and the walked speed moved less than feedback_steady since the last step, so
+   * the walked speed is no longer converging to the orbit (the zero dynamics' lag) */
+  if (g->feedback != 0.0 && w->has_walked && w->has_F_closed && w->has_prev_walked &&
+      fabs(w->speed - w->F_closed) < g->feedback_steady &&
+      fabs(w->v_walked - w->v_prev) < g->feedback_steady)
     w->bias += g->feedback_gain * ((w->speed - w->v_walked) - w->bias);
   w->F_closed = w->speed;
   w->has_F_closed = 1;

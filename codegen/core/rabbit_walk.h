@@ -161,8 +161,9 @@ typedef struct {
   double shaping_delay;       /* lead added per demand_filter (group delay of the shaping) */
   double integral_band;       /* int e dt integrates only while |e| < band [m/s] */
   /* What e compares (eq. 28): 0 "model", e = F(beta) - v_r (the paper); 1 "measured",
-   * e = F(beta) - b - v_r with b an estimate of F - v_walked, updated at each step whose
-   * F moved less than feedback_steady [m/s] since the last: b += gain ((F - v) - b). */
+   * e = F(beta) - b - v_r with b an estimate of F - v_walked, updated at each step where F
+   * and the walked speed moved less than feedback_steady [m/s] since the last:
+   * b += gain ((F - v) - b). */
   double feedback, feedback_gain, feedback_steady;
   double speed_min, speed_max; /* reachable range of the valid region [m/s] */
   double reach_tol;           /* relative tolerance of "demand inside the range" */
@@ -277,6 +278,8 @@ typedef struct {
   double bias, F_closed;       /* measured feedback: estimate of F - v_walked; F at the
                                 * last step's close */
   int has_F_closed;
+  double v_prev;               /* the walked speed of the step before the last */
+  int has_prev_walked;
   int M, nb, nk, n_chart;
   double gains[RABBIT_N_GAINS], opts[RABBIT_N_OPTS];
   /* ---- plant and low level */
