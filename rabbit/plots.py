@@ -68,10 +68,10 @@ DPI = 120
 TORQUE_REFERENCE_LIMIT = 150.0  # N m: the actuator limit of the default plant ([plant])
 CRITIC_THRESHOLDS = (0.2, 0.35, 0.55, 0.6)  # the rules on psi (eq. 32)
 CRITIC_RULES = {
-    0.2: "below: alpha restored toward nominal",
-    0.35: "0.35-0.55, psi rising: alpha decays",
+    0.2: "psi < 0.2: alpha restored toward nominal",
+    0.35: "0.35 < psi < 0.55, rising: alpha decays",
     0.55: "",
-    0.6: "above: alpha = 0.01",
+    0.6: "psi > 0.6: alpha = 0.01",
 }
 """What each threshold of the critic's rules does (docs/control.md, critic agent)."""
 JOINTS = ("stance knee", "stance hip", "swing hip", "swing knee")
@@ -760,7 +760,7 @@ def plot_critic(run: Run) -> Figure:
         ax_psi.text(
             1.002,
             level,
-            f"{level:g}: {CRITIC_RULES[level]}",
+            CRITIC_RULES[level],
             transform=ax_psi.get_yaxis_transform(),
             fontsize=7,
             color="0.4",
