@@ -196,10 +196,10 @@ def test_heavier_torso_through_params_is_the_heavy_torso_model(tmp_path, feedbac
 
 @requires_gcc
 def test_set_plant_params_refuses_a_wrong_vector():
-    from rabbit.study import mismatch
+    from rabbit.study import closed_loop, mismatch
     from rabbit.walk import WalkError
 
-    w = mismatch.walker(mismatch.scenario(mismatch.MismatchParams(), "model"))
+    w = closed_loop.walker(mismatch.scenario(mismatch.MismatchParams(), "model"))
     with pytest.raises(WalkError, match="12 finite"):
         w.set_plant_params([1.0] * 11)
     with pytest.raises(WalkError, match="12 finite"):

@@ -43,6 +43,7 @@ class Outcome:
     disturbed: tuple[int, ...]
     peak_abs_u: float
     max_friction_ratio: float
+    slip_steps: int = 0  # completed steps with a friction-cone violation (contact = report)
 
     @property
     def steps_completed(self) -> int:
@@ -90,16 +91,25 @@ def warm(gait_name: str = "family", high_level: HighLevel | None = None, active=
     knobs_and_range(gait_name, high_level or HighLevel(), tuple(active))
 
 
-def run(sc: Scenario, steps: int) -> Outcome:
-    """Walk scenario `sc` for `steps` steps (or to a fall) in the C core; the outcome."""
+def walker(sc: Scenario):
+    """A Walker of scenario `sc` in the C core (the process's cached gait, knobs and range)."""
     from .. import walk_config
     from ..walk import Walker
 
-    g = gait(sc.gait)
     knobs, reachable = knobs_and_range(sc.gait, sc.high_level, tuple(sc.knobs))
     options = walk_config.hybrid_options(sc)
     cfg = walk_config.scenario(core(sc.gait), sc, knobs, options, reachable)
-    out = Walker(g.library, cfg).run(int(steps))
+    return Walker(gait(sc.gait).library, cfg)
+
+
+def run(sc: Scenario, steps: int, plant_params=None) -> Outcome:
+    """Walk scenario `sc` for `steps` steps (or to a fall) in the C core; the outcome.
+    plant_params: the 12 link parameters of a parametric plant (Walker.set_plant_params),
+    None for the controller's own model."""
+    walker_ = walker(sc)
+    if plant_params is not None:
+        walker_.set_plant_params(plant_params)
+    out = walker_.run(int(steps))
     rows = out.steps
     f = out.fall
 
@@ -117,4 +127,7 @@ def run(sc: Scenario, steps: int) -> Outcome:
         disturbed=tuple(int(v == 1.0) for v in rows["disturbed"]),
         peak_abs_u=float(np.abs(u).max()) if u is not None else math.nan,
         max_friction_ratio=float(rows["max_friction_ratio"].max()) if len(rows) else math.nan,
+        slip_steps=int(np.sum((rows["slip_ticks"] > 0) | (rows["impact_slip"] != 0)))
+        if len(rows)
+        else 0,
     )

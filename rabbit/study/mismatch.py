@@ -151,55 +151,9 @@ def scenario(p: MismatchParams, feedback: str):
     return replace(sc, high_level=replace(sc.high_level, feedback=feedback))
 
 
-def walker(sc):
-    """A Walker of scenario `sc` configured as closed_loop.run configures it."""
-    from .. import walk_config
-    from ..hybrid import FLBSGains, HybridOptions
-    from ..walk import Walker
-
-    g = closed_loop.gait(sc.gait)
-    knobs, reachable = closed_loop.knobs_and_range(sc.gait, sc.high_level, tuple(sc.knobs))
-    ll = sc.low_level
-    options = HybridOptions(
-        dt=ll.dt,
-        substeps=ll.substeps,
-        eps=ll.eps,
-        reinit_u_at_impact=ll.reinit_u_at_impact,
-        gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
-        torque_limit=sc.plant.saturation,
-        friction=sc.plant.friction,
-        contact=sc.plant.contact,
-    )
-    cfg = walk_config.scenario(closed_loop.core(sc.gait), sc, knobs, options, reachable)
-    return Walker(g.library, cfg)
-
-
 def run_with_plant_params(sc, steps: int, params) -> closed_loop.Outcome:
     """closed_loop.run of `sc` on the parametric plant with link parameters `params`."""
-    return _run(sc, steps, params)[0]
-
-
-def _run(sc, steps: int, params):
-    """(the Outcome, the number of completed steps with a friction-cone violation)."""
-    w = walker(sc)
-    w.set_plant_params(params)
-    out = w.run(int(steps))
-    rows, f, samples = out.steps, out.fall, out.samples
-    u = np.asarray(samples["x"]).reshape(len(samples), -1)[:, 10:14] if len(samples) else None
-    slips = int(np.sum((rows["slip_ticks"] > 0) | (rows["impact_slip"] != 0))) if len(rows) else 0
-    outcome = closed_loop.Outcome(
-        fell=f is not None,
-        fall_cause=f.cause if f is not None else "",
-        fall_step=int(f.step) if f is not None else -1,
-        fall_time=float(f.time) if f is not None else math.nan,
-        fall_detail=f.detail if f is not None else "",
-        v_actual=tuple(float(v) for v in rows["average_speed"]),
-        v_desired=tuple(float(v) for v in rows["v_desired"]),
-        disturbed=tuple(int(v == 1.0) for v in rows["disturbed"]),
-        peak_abs_u=float(np.abs(u).max()) if u is not None else math.nan,
-        max_friction_ratio=float(rows["max_friction_ratio"].max()) if len(rows) else math.nan,
-    )
-    return outcome, slips
+    return closed_loop.run(sc, steps, plant_params=params)
 
 
 def warm(p: MismatchParams) -> None:
@@ -230,7 +184,8 @@ def trial(p: MismatchParams, index: int, seed: int) -> dict:
     }
     values = dict(zip(PARAM_COLUMNS, params, strict=True))
     try:
-        o, slips = _run(sc, p.steps, params)
+        o = closed_loop.run(sc, p.steps, plant_params=params)
+        slips = o.slip_steps
     except WalkError as exc:  # a numerical failure of the core: recorded, not fatal
         return {
             **row,
