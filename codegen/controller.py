@@ -146,6 +146,15 @@ class FLBS:
         self.hip = kinematics.joint_positions(q, p)["hip"]
 
 
+def _rk4(f, x, h, times):
+    """One classical RK4 step of dx/dt = f(x, t) over h, f evaluated at the four stage times."""
+    k1 = f(x, times[0])
+    k2 = f(x + h / 2 * k1, times[1])
+    k3 = f(x + h / 2 * k2, times[2])
+    k4 = f(x + h * k3, times[3])
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 def _rk4_body(vf: ca.Function, M: int) -> ca.Function:
     """One substep of classical RK4 on acc = (x, i) if i < n, else identity; beta moves."""
     acc = ca.MX.sym("acc", N_STATE + 1)
@@ -161,11 +170,7 @@ def _rk4_body(vf: ca.Function, M: int) -> ca.Function:
     def f(xs, t):
         return vf(xs, beta + dbeta * t, dbeta, gains, tau, opts)
 
-    k1 = f(x, t0)
-    k2 = f(x + h / 2 * k1, t0 + h / 2)
-    k3 = f(x + h / 2 * k2, t0 + h / 2)
-    k4 = f(x + h * k3, t0 + h)
-    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x_next = _rk4(f, x, h, (t0, t0 + h / 2, t0 + h / 2, t0 + h))
     args = [acc, beta, dbeta, gains, tau, opts, h]
     names = ["acc", "beta", "dbeta", "gains", "tau_dist", "opts", "h"]
     step = ca.Function(f"rk4_m{M}", args, [ca.vertcat(x_next, i + 1)], names, ["acc_next"])
@@ -317,11 +322,7 @@ def _add_single_step(mod: CModule, M: int, vf: ca.Function, monitor, monitor_out
     def f(xs, t):
         return vf(xs, beta + dbeta * t, dbeta, gains, tau, opts)
 
-    k1 = f(x, 0)
-    k2 = f(x + h / 2 * k1, h / 2)
-    k3 = f(x + h / 2 * k2, h / 2)
-    k4 = f(x + h * k3, h)
-    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x_next = _rk4(f, x, h, (0, h / 2, h / 2, h))
     beta_next = beta + dbeta * h
     mon = monitor(x_next, beta_next, dbeta, gains, tau, opts)
     fn = ca.Function(

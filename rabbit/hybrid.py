@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ._library import Library, load_library
-from .walk import Command, Hook, Tick  # noqa: F401 (the hook's types, public here too)
+from .walk import FALL_NAMES, Command, Hook, Tick  # noqa: F401 (the hook types, public here too)
 
 N_SUBSTEPS_MAX = 16
 """Most RK4 substeps per call of the generated step (codegen.controller.N_SUBSTEPS_MAX)."""
@@ -188,15 +188,8 @@ class Fall:
         return f"fall at t = {self.time:.4f} s in step {self.step}: {self.cause} ({self.detail})"
 
 
-FALL_CAUSES = (
-    "hip_low",
-    "theta_dot_reversed",
-    "normal_force",
-    "no_impact",
-    "scuff",
-    "diverged",
-    "slip",
-)
+FALL_CAUSES = FALL_NAMES[1:]
+"""The causes a Fall can have (the C core's RABBIT_WALK_FALL_*, "none" left out)."""
 
 
 class Interrupted(KeyboardInterrupt):

@@ -45,7 +45,7 @@ PLANT_PARAM_FUNCTIONS = tuple(n.replace("rabbit_", "rabbit_plant_", 1) for n in 
 N_PLANT_PARAMS = 12
 """rabbit_walk_plant.params: (torso, femur, tibia) x (length, mass, inertia, com)."""
 
-FALL_NAMES = (
+FALL_NAMES = (  # indexed by the C core's RABBIT_WALK_FALL_* (rabbit_walk_fall_name)
     "none",
     "hip_low",
     "theta_dot_reversed",
