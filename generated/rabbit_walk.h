@@ -160,11 +160,17 @@ typedef struct {
   double lead;                /* lead, in lags T / (-ln delta2) of the gait */
   double shaping_delay;       /* lead added per demand_filter (group delay of the shaping) */
   double integral_band;       /* int e dt integrates only while |e| < band [m/s] */
-  /* What e compares (eq. 28): 0 "model", e = F(beta) - v_r (the paper); 1 "measured",
-   * e = F(beta) - b - v_r with b an estimate of F - v_walked, updated at each step where F
-   * and the walked speed moved less than feedback_steady [m/s] since the last:
-   * b += gain ((F - v) - b). */
-  double feedback, feedback_gain, feedback_steady;
+  /* What the reference tracks: 0 "model", the shaped demand (the paper; the walked speed is
+   * never measured); 1 "measured", the shaped demand corrected by the walked speed v of each
+   * step, v_t + b - feedback_lag lam / (1 - lam) (v - v_s): b estimates F - v, updated at each
+   * step where F and v moved less than feedback_steady [m/s] since the last,
+   * b += gain ((F - v) - b); the last term (once b has been updated) corrects the zero
+   * dynamics' lag (v_s the shaped demand, lam = delta2 of the gait, the walked speed's
+   * contraction per step), so the step-to-step error contracts by about lam (1 - feedback_lag)
+   * instead of lam (1: dead-beat; 0: off). With "measured", what the reference moved is handed
+   * to eq. 30's feed-forward over what is left of the step's knob window, so the knobs follow
+   * a change of b within the step whatever the critic's alpha. e = F(beta) - v_r in both. */
+  double feedback, feedback_gain, feedback_steady, feedback_lag;
   double speed_min, speed_max; /* reachable range of the valid region [m/s] */
   double reach_tol;           /* relative tolerance of "demand inside the range" */
   /* ---- critic (eq. 31-32) */
@@ -278,6 +284,8 @@ typedef struct {
   double bias, F_closed;       /* measured feedback: estimate of F - v_walked; F at the
                                 * last step's close */
   int has_F_closed;
+  double ff_pending;
+  int bias_known;              /* the bias has been updated once (the lag correction waits) */
   double v_prev;               /* the walked speed of the step before the last */
   int has_prev_walked;
   int M, nb, nk, n_chart;

@@ -3,7 +3,7 @@
 rabbit simulate --scenario paper-step --out out/step     (python -m rabbit.simulate)
 rabbit gait report --gait family                         (python -m rabbit.gait)
 rabbit study push --trials 100 --out out/push            (python -m rabbit.study)
-rabbit mjcf robot.xml                                    (python -m rabbit.mjcf)
+rabbit mjcf robot.xml                                    (python -m rabbit.mujoco.mjcf)
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ COMMANDS = {
     "simulate": ("rabbit.simulate", "a scenario in closed loop, its results and figures"),
     "gait": ("rabbit.gait.__main__", "report, atlas, optimize, export gaits and families"),
     "study": ("rabbit.study.__main__", "Monte Carlo studies on a process pool or Dask"),
-    "mjcf": ("rabbit.mjcf", "the MuJoCo model (MJCF) of a model file"),
+    "mjcf": ("rabbit.mujoco.mjcf", "the MuJoCo model (MJCF) of a model file"),
 }
 
 

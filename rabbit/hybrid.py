@@ -42,224 +42,40 @@ from pathlib import Path
 import numpy as np
 
 from ._library import Library, load_library
-from .walk import FALL_NAMES, Command, Hook, Tick  # noqa: F401 (the hook types, public here too)
+from .sim.options import CONTACT_MODES, N_SUBSTEPS_MAX, PAPER_GAINS, FLBSGains, HybridOptions
+from .sim.records import (
+    FALL_CAUSES,
+    Fall,
+    FallError,
+    HybridResult,
+    HybridState,
+    Interrupted,
+    StepRecord,
+    Trajectory,
+    result_of,
+)
+from .walk import Command, Hook, Tick
 
-N_SUBSTEPS_MAX = 16
-"""Most RK4 substeps per call of the generated step (codegen.controller.N_SUBSTEPS_MAX)."""
-
-CONTACT_MODES = ("strict", "report")
-"""HybridOptions.contact: a friction-cone violation ends the run, or is only counted."""
-
-
-@dataclass(frozen=True)
-class FLBSGains:
-    """Per-channel FLBS gains, channel i = output q_(i+2); all > 0.
-
-    lambda1 in z2 = dy + lambda1 y; lambda2 in S_L = lambda2 z2 + dz2/dt + z1; lambda3 and k
-    in dS_L/dt = -z2 - lambda3 S_L - k sgn(S_L), so dV_L/dt = -sum(lambda1 z1^2 +
-    lambda2 z2^2 + lambda3 S_L^2 + k S_L sgn(S_L)).
-    """
-
-    k: tuple[float, float, float, float] = (75.0, 75.0, 75.0, 75.0)
-    lambda1: tuple[float, float, float, float] = (90.0, 90.0, 90.0, 150.0)
-    lambda2: tuple[float, float, float, float] = (150.0, 150.0, 300.0, 300.0)
-    lambda3: tuple[float, float, float, float] = (75.0, 75.0, 75.0, 150.0)
-
-    def as_vector(self) -> np.ndarray:
-        """gains[16] = (k, lambda1, lambda2, lambda3), the layout of the generated C."""
-        v = np.concatenate([np.asarray(g, dtype=float) for g in self.as_tuple()])
-        if v.shape != (16,):
-            raise ValueError(f"FLBS gains need 4 values per gain, got {self}")
-        return v
-
-    def as_tuple(self) -> tuple:
-        return (self.k, self.lambda1, self.lambda2, self.lambda3)
-
-    def scaled(self, factor: float) -> FLBSGains:
-        """All gains times factor (e.g. for robustness studies)."""
-        return FLBSGains(*(tuple(factor * v for v in g) for g in self.as_tuple()))
-
-
-PAPER_GAINS = FLBSGains()
-"""Paper Table 1."""
-
-
-@dataclass(frozen=True)
-class HybridOptions:
-    """Options of the hybrid integrator (SI units).
-
-    dt: control tick [s]; substeps: RK4 substeps per tick (1..16); eps: boundary layer of
-    tanh(S_L / eps) (eps <= 0: sign(S_L); default 0.1: sign() chatters in fixed-step RK4);
-    reinit_u_at_impact: u+ = u_io(x+) (default) or keep u; event_tol: impact time [s];
-    torque_limit [N m]: plant torques saturate at +-torque_limit (None or <= 0: off, as in
-    the paper; the controller does not know it); fall thresholds: hip_min [m],
-    theta_dot_min [rad/s], normal_force_min [N],
-    max_step_time [s], scuff_depth [m] (swing foot below the ground behind the stance foot;
-    1 cm: the paper's +100 N m disturbance pushes the foot that just lifted off 1.6 mm into
-    the ground on the paper gait, a scrape rather than a fall; see StepRecord.min_foot_y);
-    record_trajectory: keep the samples at the control rate;
-    friction: Coulomb coefficient mu of the ground (None: the friction cone is not checked);
-    contact: "strict" (a cone violation is a Fall with cause "slip") or "report" (counted in
-    StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on).
-    """
-
-    dt: float = 1e-3
-    substeps: int = 1
-    eps: float = 0.1
-    gains: FLBSGains = PAPER_GAINS
-    reinit_u_at_impact: bool = True
-    event_tol: float = 1e-9
-    hip_min: float = 0.45
-    theta_dot_min: float = 0.0
-    normal_force_min: float = 0.0
-    max_step_time: float = 2.0
-    scuff_depth: float = 0.01
-    torque_limit: float | None = None
-    record_trajectory: bool = True
-    raise_on_fall: bool = False
-    friction: float | None = None
-    contact: str = "strict"
-
-    def __post_init__(self) -> None:
-        if not (self.dt > 0 and math.isfinite(self.dt)):
-            raise ValueError(f"HybridOptions.dt must be > 0, got {self.dt}")
-        if not (1 <= int(self.substeps) <= N_SUBSTEPS_MAX) or int(self.substeps) != self.substeps:
-            raise ValueError(
-                f"HybridOptions.substeps must be an integer in 1..{N_SUBSTEPS_MAX}, "
-                f"got {self.substeps}"
-            )
-        if not self.event_tol > 0:
-            raise ValueError(f"HybridOptions.event_tol must be > 0, got {self.event_tol}")
-        if self.friction is not None and not (self.friction > 0 and math.isfinite(self.friction)):
-            raise ValueError(f"HybridOptions.friction must be > 0 or None, got {self.friction}")
-        if self.contact not in CONTACT_MODES:
-            raise ValueError(
-                f"HybridOptions.contact must be one of {', '.join(CONTACT_MODES)}, "
-                f"got {self.contact!r}"
-            )
-
-
-@dataclass(frozen=True)
-class StepRecord:
-    """One single-support phase. step_length = swing-foot x at impact; speed = length / time.
-
-    peak_abs_u [N m] (the controller's u), peak_abs_torque [N m] (the torque the plant
-    applied: u clipped to +-torque_limit, = peak_abs_u without a limit), min_normal_force [N],
-    max_friction_ratio |F_x / F_y| and min_foot_y (lowest swing-foot height [m]: ~0 from the
-    end points, < 0 where the foot went into the ground) are taken over the control-rate
-    samples of the step and the states just after and before its impacts.
-    complete: the step began at an impact (or at a run start declared as one).
-    slip_ticks: samples of the step (the same samples) whose stance reaction left the
-    friction cone (HybridOptions.friction; 0 when not checked); impact_slip: the impulse of
-    the impact ending the step left the cone (P_y <= 0 or |P_x| / P_y > mu). In contact =
-    "strict" mode the first violation ends the run: slip_ticks stays 0, and the step whose
-    impact slipped is the last record, with impact_slip True.
-    """
-
-    index: int
-    t_start: float
-    t_impact: float
-    step_length: float
-    step_time: float
-    average_speed: float
-    peak_abs_u: float
-    min_normal_force: float
-    max_friction_ratio: float
-    min_foot_y: float
-    impulse: np.ndarray  # (x, y) [N s] on the new stance foot
-    impulse_friction_ratio: float
-    liftoff_vy: float  # old stance foot after impact [m/s]; >= 0 to lift off
-    complete: bool
-    slip_ticks: int = 0
-    impact_slip: bool = False
-    peak_abs_torque: float = math.nan
-
-
-@dataclass(frozen=True)
-class Fall:
-    """Why and when a run stopped early."""
-
-    time: float
-    step: int
-    cause: str  # one of FALL_CAUSES
-    detail: str
-
-    def __str__(self) -> str:
-        return f"fall at t = {self.time:.4f} s in step {self.step}: {self.cause} ({self.detail})"
-
-
-FALL_CAUSES = FALL_NAMES[1:]
-"""The causes a Fall can have (the C core's RABBIT_WALK_FALL_*, "none" left out)."""
-
-
-class Interrupted(KeyboardInterrupt):
-    """Ctrl-C during HybridSimulator.run: `result` is what was computed up to it."""
-
-    def __init__(self, result: HybridResult):
-        super().__init__("interrupted")
-        self.result = result
-
-
-class FallError(RuntimeError):
-    """Raised instead of returning when HybridOptions.raise_on_fall is set."""
-
-    def __init__(self, fall: Fall):
-        super().__init__(str(fall))
-        self.fall = fall
-
-
-@dataclass
-class Trajectory:
-    """Samples at the control rate: t [s], x = (q, dq, u) (n x 14), step index, y, dy, S_L, V_L."""
-
-    t: np.ndarray
-    x: np.ndarray
-    step: np.ndarray
-    y: np.ndarray
-    dy: np.ndarray
-    S_L: np.ndarray
-    V_L: np.ndarray
-
-    @property
-    def q(self) -> np.ndarray:
-        return self.x[:, 0:5]
-
-    @property
-    def dq(self) -> np.ndarray:
-        return self.x[:, 5:10]
-
-    @property
-    def u(self) -> np.ndarray:
-        return self.x[:, 10:14]
-
-
-@dataclass
-class HybridState:
-    """Where a run is: continue with `HybridSimulator.run(state=...)`."""
-
-    t: float
-    x: np.ndarray
-    beta: np.ndarray
-    dbeta: np.ndarray
-    step: int
-    t_step_start: float
-    step_complete: bool = True
-
-
-@dataclass
-class HybridResult:
-    steps: list[StepRecord]
-    trajectory: Trajectory | None
-    fall: Fall | None
-    final: HybridState
-    n_ticks: int = 0
-
-    def average_speeds(self) -> np.ndarray:
-        return np.array([s.average_speed for s in self.steps])
-
-    def raise_if_fell(self) -> None:
-        if self.fall is not None:
-            raise FallError(self.fall)
+__all__ = [
+    "CONTACT_MODES",
+    "FALL_CAUSES",
+    "N_SUBSTEPS_MAX",
+    "PAPER_GAINS",
+    "Command",
+    "FLBSGains",
+    "Fall",
+    "FallError",
+    "Hook",
+    "HybridOptions",
+    "HybridResult",
+    "HybridSimulator",
+    "HybridState",
+    "Interrupted",
+    "StepRecord",
+    "Tick",
+    "Trajectory",
+    "post_impact_orbit_state",
+]
 
 
 @dataclass
@@ -426,7 +242,7 @@ class HybridSimulator:
         walker.command(tau=_or_zeros(tau_dist, (4,)))
         t_end = math.inf if t_final is None else t_final
         out = walker.run(n_steps, t_end, hook=hook if hook is not None else _no_hook)
-        result = _result(out, walker.state(), self.options.record_trajectory)
+        result = result_of(out, walker.state(), self.options.record_trajectory)
         if out.interrupted:
             raise Interrupted(result)
         if result.fall is not None and self.options.raise_on_fall:
@@ -436,52 +252,6 @@ class HybridSimulator:
 
 def _no_hook(tick, cmd) -> None:
     """The start of a run without a hook: the command stays as it is."""
-
-
-def _result(out, st: dict, recorded: bool) -> HybridResult:
-    """A HybridResult from the C core's samples, step records and final state."""
-    steps = [
-        StepRecord(
-            index=int(r["index"]),
-            t_start=float(r["t_start"]),
-            t_impact=float(r["t_impact"]),
-            step_length=float(r["step_length"]),
-            step_time=float(r["step_time"]),
-            average_speed=float(r["average_speed"]),
-            peak_abs_u=float(r["peak_abs_u"]),
-            min_normal_force=float(r["min_normal_force"]),
-            max_friction_ratio=float(r["max_friction_ratio"]),
-            min_foot_y=float(r["min_foot_y"]),
-            impulse=np.array(r["impulse"]),
-            impulse_friction_ratio=float(r["impulse_friction_ratio"]),
-            liftoff_vy=float(r["liftoff_vy"]),
-            complete=bool(r["complete"]),
-            slip_ticks=int(r["slip_ticks"]),
-            impact_slip=bool(r["impact_slip"]),
-            peak_abs_torque=float(r["peak_abs_torque"]),
-        )
-        for r in out.steps
-    ]
-    s = out.samples
-    trajectory = (
-        Trajectory(
-            np.array(s["t"]),
-            np.array(s["x"]).reshape(-1, 14),
-            np.array(s["step"]).astype(int),
-            np.array(s["y"]).reshape(-1, 4),
-            np.array(s["dy"]).reshape(-1, 4),
-            np.array(s["S_L"]).reshape(-1, 4),
-            np.array(s["V_L"]),
-        )
-        if recorded
-        else None
-    )
-    f = out.fall
-    fall = None if f is None else Fall(f.time, f.step, f.cause, f.detail)
-    final = HybridState(
-        st["t"], st["x"], st["beta"], st["dbeta"], st["step"], st["t_step_start"], st["complete"]
-    )
-    return HybridResult(steps, trajectory, fall, final, st["ticks"])
 
 
 def _or_zeros(value, shape) -> np.ndarray:

@@ -5,7 +5,7 @@ paper-disturbance, docs/control.md); any other file can be given by path. Every 
 validated on load; errors name the file, the key and the problem.
 
 The `[plant]` table (`Plant`) holds the simulated robot to physics: engine = "rigid" (or
-"mujoco", rabbit.mujoco_plant), model = "" (the controller's model), torque_limit = 150 N m
+"mujoco", rabbit.mujoco.plant), model = "" (the controller's model), torque_limit = 150 N m
 (on by default; 0 = off), friction = 0.7 (mu) and contact = "strict" (a friction-cone
 violation is a fall with cause "slip") or "report" (counted). The older top-level
 `torque_limit` key still works: it sets
@@ -96,10 +96,13 @@ class HighLevel:
     a critically damped filter of time constant knob_filter [s] (0: a linear ramp over each
     update). integral_band [m/s]: int e dt of eq. 28
     integrates only while |e| is below it and the border is not reached.
-    feedback: "model" (the paper: e = F(beta) - v_r, the walked speed is never measured) or
-    "measured" (e = F(beta) - b - v_r, with b an estimate of F - v_walked updated at each
-    step where F and the walked speed moved less than feedback_steady [m/s] since the last:
-    b += feedback_gain ((F - v_walked) - b); docs/control.md)."""
+    feedback: "model" (the paper: the law tracks the shaped demand, the walked speed is
+    never measured) or "measured": the target of the reference becomes
+    v_t + b - feedback_lag lam / (1 - lam) (v - v_s), with v the last step's walked speed,
+    b an estimate of F - v updated at each step where F and v moved less than
+    feedback_steady [m/s] since the last (b += feedback_gain ((F - v) - b)), v_s the shaped
+    demand and lam = delta^2 of the gait; the lag term (0: off, 1: dead-beat on the
+    step-to-step map) starts after b's first update (docs/control.md)."""
 
     alpha1: float = 0.3
     alpha2: float = 0.3
@@ -119,6 +122,7 @@ class HighLevel:
     feedback: str = "model"
     feedback_gain: float = 0.5
     feedback_steady: float = 0.01
+    feedback_lag: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -179,7 +183,7 @@ class Plant:
     """The simulated robot the controller walks, held to physics (the `[plant]` table).
 
     engine: "rigid", the generated rigid-body model with impulsive impacts, or "mujoco",
-    the MuJoCo model of the same robot with soft near-rigid contact (rabbit.mujoco_plant;
+    the MuJoCo model of the same robot with soft near-rigid contact (rabbit.mujoco.plant;
     needs `pip install mujoco`). model: "" = the controller's own model, or another model file
     (name or path, e.g. "rabbit-heavy-torso"): the plant walks with that model's dynamics,
     contact and impact map while the controller keeps its own (model mismatch; the plant's
@@ -274,6 +278,7 @@ _NONNEGATIVE = (
     "speed_tube",
     "max_rate",
     "lead",
+    "feedback_lag",
 )
 
 
@@ -364,6 +369,10 @@ def _check_table(path, name, obj) -> None:
         if not 0 < obj.feedback_gain <= 1:
             raise _err(
                 path, "high_level.feedback_gain", f"must be in (0, 1], got {obj.feedback_gain}"
+            )
+        if not 0 <= obj.feedback_lag <= 1:
+            raise _err(
+                path, "high_level.feedback_lag", f"must be in [0, 1], got {obj.feedback_lag}"
             )
     if isinstance(obj, Demand):
         if obj.kind not in ("steps", "sine"):

@@ -114,8 +114,8 @@ def simulate(
     `high_level.update_period` with (Tick, Command), it sets beta, dbeta and tau_dist for
     the next period. `export_c`: also write the run's configuration for the C example
     (examples/walker.c), which then prints the same steps. `plant`: the plant engine
-    ("rigid" or "mujoco", rabbit.mujoco_plant), overriding the scenario's plant.engine;
-    `mujoco_timestep` [s]: MuJoCo's step (default rabbit.mjcf.TIMESTEP, 0.1 ms).
+    ("rigid" or "mujoco", rabbit.mujoco.plant), overriding the scenario's plant.engine;
+    `mujoco_timestep` [s]: MuJoCo's step (default rabbit.mujoco.mjcf.TIMESTEP, 0.1 ms).
 
     `out` is written atomically (docs/results.md): the files go into a temporary folder
     beside it, which replaces `out` when the run is complete. A run that fails or is
@@ -204,8 +204,9 @@ def simulate(
     watch = _Watch(sc, reachable, n_steps, progress, tty, warn)
     start = time.perf_counter()
     if sc.plant.engine == "mujoco":
-        from .mjcf import TIMESTEP
-        from .mujoco_plant import mujoco_notes, mujoco_provenance, run_mujoco
+        from .mujoco.mjcf import TIMESTEP
+        from .mujoco.plant import run_mujoco
+        from .mujoco.plant_output import mujoco_notes, mujoco_provenance
 
         run = run_mujoco(
             walker,
@@ -329,15 +330,13 @@ def _export(cfg, sc: Scenario, g, n_steps: int, path) -> None:
 
 def _figures(out: Path, say, animation: bool, steps: tuple[int, int] | None = None) -> None:
     try:
-        from . import plots
-    except ImportError as exc:  # pragma: no cover - plots ship with the package
+        from . import viz
+    except ImportError as exc:  # pragma: no cover - viz ships with the package
         say(f"rabbit: figures skipped ({exc})")
         return
-    paths = plots.plot_all(out)
+    paths = viz.plot_all(out)
     if animation:
-        from .animation import animate
-
-        paths.append(animate(out, steps=steps))
+        paths.append(viz.animate(out, steps=steps))
     say("rabbit: figures: " + ", ".join(Path(p).name for p in paths))
 
 

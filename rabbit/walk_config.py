@@ -133,6 +133,7 @@ def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachab
     cfg["feedback"] = 1.0 if hp.feedback == "measured" else 0.0
     cfg["feedback_gain"] = hp.feedback_gain
     cfg["feedback_steady"] = hp.feedback_steady
+    cfg["feedback_lag"] = hp.feedback_lag
     cfg["speed_min"], cfg["speed_max"] = reachable["speed_min"], reachable["speed_max"]
     cfg["reach_tol"] = REACH_TOL
     cfg["critic_enabled"] = 1.0 if cr.enabled else 0.0

@@ -370,7 +370,7 @@ def test_sigint_writes_partial_results_and_exits_130(tmp_path, earlier):
 
 
 def test_failed_figures_leave_the_earlier_folder_and_write_partial(tmp_path, earlier, monkeypatch):
-    from rabbit import plots
+    from rabbit import viz
     from rabbit.simulate import simulate
 
     out = tmp_path / "earlier"
@@ -380,7 +380,7 @@ def test_failed_figures_leave_the_earlier_folder_and_write_partial(tmp_path, ear
     def broken(folder):
         raise RuntimeError("no display")
 
-    monkeypatch.setattr(plots, "plot_all", broken)
+    monkeypatch.setattr(viz, "plot_all", broken)
     with pytest.raises(RuntimeError, match="no display"):
         simulate("paper-step", steps=2, out=out, progress=False)
     assert _digest(out) == before
@@ -401,7 +401,7 @@ def test_write_all_replaces_the_folder_only_when_complete(tmp_path, monkeypatch)
     def broken(rows, path):
         raise OSError(28, "No space left on device", str(path))
 
-    monkeypatch.setattr(results, "write_steps_csv", broken)
+    monkeypatch.setattr(results.files, "write_steps_csv", broken)
     res = results.RunResults(
         scenario="x",
         gait="g",

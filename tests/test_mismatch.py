@@ -82,3 +82,37 @@ def test_unknown_plant_model_is_refused(tmp_path):
     bad.write_text('name = "x"\nsteps = 3\n[high_level]\nfeedback = "psychic"\n')
     with pytest.raises(ScenarioError, match="high_level.feedback"):
         load_scenario(bad)
+
+
+def _drop(tmp_path, name, lag, plant=None, steps=66):
+    """paper-step to step `steps` (1.0, 1.8 after step 15, 1.2 after step 50), measured."""
+    sc = load_scenario("paper-step")
+    sc = dataclasses.replace(
+        sc,
+        steps=steps,
+        high_level=dataclasses.replace(sc.high_level, feedback="measured", feedback_lag=lag),
+    )
+    out = tmp_path / name
+    summary = simulate(sc, out=out, plant=plant, progress=False, figures=False, animation=False)
+    assert not summary["fell"], summary.get("fall")
+    return np.genfromtxt(out / "steps.csv", delimiter=",", names=True)
+
+
+def _settled_from(rows, v, first, tol=0.02):
+    """The first step from which every later step is within tol of v."""
+    ok = np.abs(rows["v_actual"] / v - 1) <= tol
+    for k in range(first, len(ok)):
+        if ok[k:].all():
+            return k
+    return None
+
+
+def test_lag_correction_speeds_up_the_1_8_to_1_2_drop(tmp_path):
+    """The zero dynamics carry the walked speed to the orbit by lam ~ 0.7 per step; the
+    lag correction (feedback_lag 0.5) makes the step-to-step error contract by about
+    lam / 2, so the drop settles within 2 % in fewer steps than with the bias alone."""
+    plain = _settled_from(_drop(tmp_path, "plain", 0.0), 1.2, 50)
+    led = _settled_from(_drop(tmp_path, "led", 0.5), 1.2, 50)
+    assert led is not None and plain is not None
+    assert led < plain, (led, plain)
+    assert led <= 60, led  # steps 60-65 within 2 % of 1.2 m/s

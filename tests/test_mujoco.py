@@ -1,4 +1,4 @@
-"""The MuJoCo export (rabbit.mjcf) is the same robot as rabbit.Model, checked before control.
+"""The MuJoCo export (rabbit.mujoco.mjcf) is the same robot as rabbit.Model, checked before control.
 
 * welded stance foot: MuJoCo's mass matrix (mj_fullM), gravity (qfrc_bias at rest) and
   forward dynamics, mapped to absolute angles, equal rabbit's to 1e-9 relative (they agree
@@ -25,9 +25,22 @@ mujoco = pytest.importorskip("mujoco")
 
 from codegen.params import load_model  # noqa: E402
 from rabbit import Model  # noqa: E402
-from rabbit import mujoco_check as mc  # noqa: E402
 from rabbit.gait import Gait, load_gait  # noqa: E402
-from rabbit.mjcf import to_mjcf  # noqa: E402
+from rabbit.mujoco.check import (  # noqa: E402
+    dynamics_errors,
+    energy_drift,
+    mass_matrix,
+    random_states,
+)
+from rabbit.mujoco.check_contact import impact_check, pre_impact_state, stance_check  # noqa: E402
+from rabbit.mujoco.mjcf import build, to_mjcf  # noqa: E402
+from rabbit.mujoco.state import (  # noqa: E402
+    T_CHAIN_INV,
+    ctrl_from_u,
+    mujoco_state,
+    rabbit_state,
+    u_from_ctrl,
+)
 
 REPO = Path(__file__).resolve().parent.parent
 MODEL_FILES = sorted((REPO / "rabbit" / "models").glob("*.toml"))
@@ -36,7 +49,7 @@ MODELS = [p.stem for p in MODEL_FILES]
 
 @pytest.mark.parametrize("model", MODELS)
 def test_welded_dynamics_match_rabbit(model):
-    err = mc.dynamics_errors(model, n=12, seed=3)
+    err = dynamics_errors(model, n=12, seed=3)
     print(f"{model}: max relative error {err}")
     assert err["mass_matrix"] <= 1e-9
     assert err["gravity"] <= 1e-9
@@ -48,11 +61,11 @@ def test_rotor_inertia_is_hinge_armature():
     rm = Model.load("rabbit")
     p = dataclasses.replace(rm.params, include_rotor_inertia=True)
     assert p.reflected_inertia > 0
-    m, d = mc.build(p, weld_stance=True)
+    m, d = build(p, weld_stance=True)
     B = rm.input_matrix
-    for q, _, _ in zip(*mc.random_states(5, seed=7)):
+    for q, _, _ in zip(*random_states(5, seed=7)):
         expected = rm.mass_matrix(q) + p.reflected_inertia * B @ B.T
-        got = mc.mass_matrix(m, d, q)
+        got = mass_matrix(m, d, q)
         assert np.abs(got - expected).max() <= 1e-9 * np.abs(expected).max()
 
 
@@ -60,14 +73,14 @@ def test_rotor_inertia_is_hinge_armature():
 def test_state_maps_and_feet(stance):
     """qpos/qvel <-> (q, dq) round trip; MuJoCo's feet sit where rabbit's kinematics put them."""
     rm = Model.load("rabbit")
-    m, d = mc.build(rm.params)
+    m, d = build(rm.params)
     rng = np.random.default_rng(1)
     q = np.pi / 2 + rng.uniform(-0.6, 0.6, 5)
     dq = rng.uniform(-2, 2, 5)
     foot = np.array([0.3, 0.0])
-    d.qpos[:], d.qvel[:] = mc.mujoco_state(q, dq, rm.params, stance=stance, foot=foot)
+    d.qpos[:], d.qvel[:] = mujoco_state(q, dq, rm.params, stance=stance, foot=foot)
     mujoco.mj_forward(m, d)
-    q2, dq2 = mc.rabbit_state(d.qpos, d.qvel, stance=stance)
+    q2, dq2 = rabbit_state(d.qpos, d.qvel, stance=stance)
     np.testing.assert_allclose(q2, q, atol=1e-13)
     np.testing.assert_allclose(dq2, dq, atol=1e-13)
     stance_geom, swing_geom = ("foot_a", "foot_b") if stance == "a" else ("foot_b", "foot_a")
@@ -80,20 +93,18 @@ def test_state_maps_and_feet(stance):
     np.testing.assert_allclose(vel[[3, 5]], 0.0, atol=1e-12)  # the stance foot is at rest
     mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, m.geom(swing_geom).id, vel, 0)
     np.testing.assert_allclose(vel[[3, 5]], dsw, atol=1e-12)
-    assert np.array_equal(
-        mc.u_from_ctrl(mc.ctrl_from_u([1, 2, 3, 4], stance), stance), [1, 2, 3, 4]
-    )
+    assert np.array_equal(u_from_ctrl(ctrl_from_u([1, 2, 3, 4], stance), stance), [1, 2, 3, 4])
 
 
 def test_motor_signs_match_input_matrix():
     """ctrl_from_u(u) on the welded model gives the generalized force B u."""
     rm = Model.load("rabbit")
-    m, d = mc.build(rm.params, weld_stance=True)
+    m, d = build(rm.params, weld_stance=True)
     u = np.array([10.0, -20.0, 30.0, -40.0])
-    d.ctrl[:] = mc.ctrl_from_u(u)
+    d.ctrl[:] = ctrl_from_u(u)
     mujoco.mj_forward(m, d)
     # generalized force on theta is T^T (B u) in rabbit's coordinates
-    np.testing.assert_allclose(mc.T_CHAIN_INV.T @ d.qfrc_actuator, rm.input_matrix @ u, atol=1e-12)
+    np.testing.assert_allclose(T_CHAIN_INV.T @ d.qfrc_actuator, rm.input_matrix @ u, atol=1e-12)
 
 
 def test_pre_impact_state_is_on_the_orbit():
@@ -104,7 +115,7 @@ def test_pre_impact_state_is_on_the_orbit():
     rm = Model.load("rabbit")
     for make in GAITS.values():
         g = make()
-        q_m, dq_m = mc.pre_impact_state(g)
+        q_m, dq_m = pre_impact_state(g)
         q_p, dq_p = post_impact_orbit_state(rm.library, g.beta)
         imp = rm.impact_map(q_m, dq_m)
         np.testing.assert_allclose(np.ravel(imp.q_plus), q_p, atol=1e-12)
@@ -114,7 +125,7 @@ def test_pre_impact_state_is_on_the_orbit():
 
 
 def test_energy_is_conserved_with_zero_torque():
-    out = mc.energy_drift("rabbit", duration=0.5, timestep=1e-4)
+    out = energy_drift("rabbit", duration=0.5, timestep=1e-4)
     print(f"energy: {out}")
     assert out["E0_vs_rabbit"] <= 1e-9 * out["E0"]
     # RK4 at 0.1 ms has a local error ~h^5: the drift over 0.5 s is ~1e-11 J of 300 J
@@ -145,7 +156,7 @@ def test_impact_against_rigid_map(gait, torque):
     contact softness); the bound 0.5 % is ten times the measured, while a wrong
     relabeling or sign would give tens of percent.
     """
-    r = mc.impact_check(GAITS[gait](), torque=torque)
+    r = impact_check(GAITS[gait](), torque=torque)
     diff = r.differences()
     print(
         f"\n{gait} ({torque} torque): |dq_mj - dq_rigid+flow| / max|dq| per link "
@@ -174,7 +185,7 @@ def test_single_support_on_contact_matches_pinned_foot(gait):
     (the 0.1 mm foot sphere rolling with the tibia). `paper` is left out: its post-impact
     torque (564 N m) exceeds the 150 N m limit, and open loop its swing foot scuffs.
     """
-    out = mc.stance_check(GAITS[gait](), duration=0.1)
+    out = stance_check(GAITS[gait](), duration=0.1)
     print(f"{gait}: {out}")
     assert out["max_dq_difference"] <= 0.02
     assert out["max_q_difference"] <= 2e-3
@@ -205,7 +216,7 @@ def test_mjcf_loads_for_every_model_file(path, weld):
 
 def _cli(*args, cwd):
     return subprocess.run(
-        [sys.executable, "-m", "rabbit.mjcf", *args],
+        [sys.executable, "-m", "rabbit.mujoco.mjcf", *args],
         cwd=cwd,
         capture_output=True,
         text=True,

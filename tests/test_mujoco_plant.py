@@ -1,4 +1,4 @@
-"""The MuJoCo plant engine (rabbit.mujoco_plant): the C core's controller on the MuJoCo robot.
+"""The MuJoCo plant engine (rabbit.mujoco.plant): the C core's controller on the MuJoCo robot.
 
 * paper-step's first steps (demand 1.0 m/s) walk on MuJoCo without a fall, at the demanded
   speed: measured within 0.25 % per step at the default 0.1 ms step (bound 1 %), with the
@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import builtins
+import dataclasses
 import json
 import os
 import subprocess
@@ -28,7 +29,8 @@ from rabbit import walk_config  # noqa: E402
 from rabbit.gait import load_gait  # noqa: E402
 from rabbit.hybrid import HybridOptions  # noqa: E402
 from rabbit.knobs import knob_map  # noqa: E402
-from rabbit.mujoco_plant import SLIP_SPEED, MujocoOutput, run_mujoco  # noqa: E402
+from rabbit.mujoco.plant import SLIP_SPEED, run_mujoco  # noqa: E402
+from rabbit.mujoco.plant_output import MujocoOutput  # noqa: E402
 from rabbit.reachable import reachable_range  # noqa: E402
 from rabbit.scenario import Demand, Plant, Scenario, ScenarioError, load_scenario  # noqa: E402
 from rabbit.simulate import simulate  # noqa: E402
@@ -164,3 +166,19 @@ def test_cli_refuses_a_bad_engine(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("error:"), r.stderr
     assert "--plant" in lines[0] and "'bullet'" in lines[0] and "'mujoco'" in lines[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_measured_feedback_holds_paper_step_segments_on_mujoco(tmp_path):
+    """paper-step on MuJoCo with feedback = "measured": the walked speed within 2 % of the
+    demand on steps 8-14 (1.0 m/s) and 60-79 (1.2 m/s, ten steps after the 1.8 -> 1.2 drop)."""
+    sc = load_scenario("paper-step")
+    sc = dataclasses.replace(
+        sc, steps=80, high_level=dataclasses.replace(sc.high_level, feedback="measured")
+    )
+    out = tmp_path / "measured"
+    summary = simulate(sc, out=out, plant="mujoco", progress=False, figures=False, animation=False)
+    assert not summary["fell"], summary.get("fall")
+    rows = np.genfromtxt(out / "steps.csv", delimiter=",", names=True)
+    for first, last, v in ((8, 15, 1.0), (60, 80, 1.2)):
+        err = np.abs(rows["v_actual"][first:last] / v - 1)
+        assert err.max() <= 0.02, (first, err.round(4))

@@ -1,4 +1,5 @@
-"""Figures and animation of a run, from a small synthetic but kinematically consistent run.
+"""Figures and animation of a run (rabbit.viz), from a small synthetic but kinematically
+consistent run.
 
 The synthetic run walks with a symmetric pose at each impact: q- = (pi/2 + a + k,
 pi/2 + a - k, torso, pi/2 - a + k, pi/2 - a - k) puts the swing foot exactly on the
@@ -9,6 +10,7 @@ q+ = (q5, q4, q3, q2, q1) to the next pre-impact pose, with a swing-knee bend in
 
 from __future__ import annotations
 
+import ast
 import csv
 import json
 from pathlib import Path
@@ -17,9 +19,12 @@ import numpy as np
 import pytest
 
 from codegen.params import load_model
-from rabbit import animation, plots
+from rabbit import results, viz
+from rabbit.model import Model
+from rabbit.viz import analysis, animation, pose
 
 PARAMS = load_model("rabbit")
+VIZ_DIR = Path(viz.__file__).parent
 DT = 1e-3
 KNEE = 0.05
 
@@ -173,28 +178,121 @@ def step_run(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def model() -> Model:
+    return Model.load("rabbit")
+
+
 def _check_png(path: Path, min_bytes: int = 15_000) -> None:
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n", path
     assert len(data) > min_bytes, (path, len(data))
 
 
-def test_synthetic_run_is_consistent():
+def test_synthetic_run_is_consistent(model):
     """The generator itself: the swing foot is on the ground at each pre-impact pose."""
     q = pre_impact_pose(0.33, 1.7)
-    pts = animation.joint_points(q, PARAMS)
-    assert abs(pts[animation.FOOT_SW, 1]) < 1e-12
-    assert pts[animation.FOOT_SW, 0] == pytest.approx(step_length_of(0.33), abs=1e-12)
+    pts = pose.joint_points(q, model)
+    assert abs(pts[pose.FOOT_SW, 1]) < 1e-12
+    assert pts[pose.FOOT_SW, 0] == pytest.approx(step_length_of(0.33), abs=1e-12)
     # relabeling swaps the legs: the old stance foot is now the swing foot, one step behind
-    pts_plus = animation.joint_points(relabel(q), PARAMS)
-    assert pts_plus[animation.FOOT_SW, 0] == pytest.approx(-step_length_of(0.33), abs=1e-12)
-    assert np.allclose(pts_plus[animation.HIP] - pts_plus[animation.FOOT_SW], pts[animation.HIP])
+    pts_plus = pose.joint_points(relabel(q), model)
+    assert pts_plus[pose.FOOT_SW, 0] == pytest.approx(-step_length_of(0.33), abs=1e-12)
+    assert np.allclose(pts_plus[pose.HIP] - pts_plus[pose.FOOT_SW], pts[pose.HIP])
+
+
+def _link_direction(a: np.ndarray) -> np.ndarray:
+    return np.stack([-np.cos(a), np.sin(a)], axis=-1)
+
+
+def test_joint_points_are_the_generated_kinematics(model):
+    """The animation's points are Model.kinematics' (by key) and, independently, the
+    chain of docs/control.md: a link of length l at absolute angle a spans l (-cos a, sin a)."""
+    rng = np.random.default_rng(3)
+    qs = np.pi / 2 + 0.5 * rng.standard_normal((4, 5))
+    pts = pose.joint_points(qs, model)
+    assert pts.shape == (4, len(pose.POINTS), 2)
+    lt, lf, l_torso = PARAMS.tibia.length, PARAMS.femur.length, PARAMS.torso.length
+    for q, p in zip(qs, pts):
+        assert np.array_equal(p, pose.joint_points(q, model))
+        kin = model.kinematics(q)
+        assert np.all(p[pose.STANCE_FOOT] == 0.0)
+        for row, name in enumerate(pose.POINTS[1:], start=1):
+            assert np.array_equal(p[row], kin[name]), name
+        e = _link_direction(q)
+        knee_st = lt * e[0]
+        hip = knee_st + lf * e[1]
+        expected = [hip + l_torso * e[2], hip - lf * e[3], hip - lf * e[3] - lt * e[4]]
+        assert np.allclose(p[[pose.KNEE_ST, pose.HIP]], [knee_st, hip], atol=1e-12)
+        assert np.allclose(p[[pose.HEAD, pose.KNEE_SW, pose.FOOT_SW]], expected, atol=1e-12)
+        assert pose.swing_foot_x(q, model) == pytest.approx(model.swing_foot(q, np.zeros(5))[0][0])
+
+
+def test_hip_velocity_is_the_generated_kinematics_derivative(model):
+    """hip_velocity_x (the folded swing leg of Model.swing_foot) against a central
+    difference of Model.kinematics' hip along dq."""
+    rng = np.random.default_rng(4)
+    qs = np.pi / 2 + 0.5 * rng.standard_normal((5, 5))
+    dqs = rng.standard_normal((5, 5))
+    v = pose.hip_velocity_x(qs, dqs, model)
+    h = 1e-6
+    for q, dq, vi in zip(qs, dqs, v):
+        ahead, behind = model.kinematics(q + h * dq)["hip"], model.kinematics(q - h * dq)["hip"]
+        assert vi == pytest.approx((ahead[0] - behind[0]) / (2 * h), abs=1e-8)
+
+
+def _viz_imports(path: Path, modules: set[str]) -> set[str]:
+    """The rabbit.viz modules `path` imports ("__init__": the package itself)."""
+    found: set[str] = set()
+
+    def names(aliases: list[ast.alias]) -> set[str]:
+        return {a.name if a.name in modules else "__init__" for a in aliases}
+
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.ImportFrom):
+            module = node.module or ""
+            if node.level == 0 and (module == "rabbit.viz" or module.startswith("rabbit.viz.")):
+                module, inside = module[len("rabbit.viz") :].lstrip("."), True
+            else:
+                inside = node.level == 1
+            if inside:
+                found |= {module.split(".")[0]} if module else names(node.names)
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name == "rabbit.viz" or a.name.startswith("rabbit.viz."):
+                    found.add(a.name.split(".")[2] if a.name.count(".") > 1 else "__init__")
+    return found
+
+
+def test_viz_modules_import_no_cycle_and_stay_small():
+    """No module of rabbit.viz imports another in a cycle (the package's __init__ included),
+    and each stays within 400 lines."""
+    files = {p.stem: p for p in VIZ_DIR.glob("*.py")}
+    assert {"__init__", "analysis", "style", "animation", "pose"} <= set(files)
+    graph = {name: _viz_imports(path, set(files)) - {name} for name, path in files.items()}
+    assert graph["__init__"] and not graph["analysis"], graph
+    for name, targets in graph.items():
+        assert targets <= set(files), (name, targets)
+        assert len(files[name].read_text().splitlines()) <= 400, name
+    state: dict[str, str] = {}
+
+    def visit(name: str, path: list[str]) -> None:
+        state[name] = "open"
+        for target in sorted(graph[name]):
+            assert state.get(target) != "open", f"import cycle: {' -> '.join(path + [target])}"
+            if target not in state:
+                visit(target, path + [target])
+        state[name] = "done"
+
+    for name in sorted(graph):
+        if name not in state:
+            visit(name, [name])
 
 
 def test_plot_all_writes_figures(step_run):
-    paths = plots.plot_all(step_run)
+    paths = viz.plot_all(step_run)
     names = [p.name for p in paths]
-    assert names == [*plots.FIGURES, animation.SNAPSHOTS_FILE]
+    assert names == [*viz.FIGURES, animation.SNAPSHOTS_FILE]
     for p in paths:
         assert p.parent == step_run
         _check_png(p)
@@ -205,12 +303,12 @@ def test_plot_all_sine_two_knobs_without_optional_arrays(tmp_path):
     demand = list(1.2 + 0.4 * np.sin(2 * np.pi * (np.arange(8) + 0.5) / 8))
     write_synthetic_run(tmp_path, demand, sine=True, disturbance=(2, 3), stance_foot_x=False)
     with np.load(tmp_path / "trajectory.npz") as data:
-        minimal = {k: data[k] for k in plots.TRAJECTORY_ARRAYS}
+        minimal = {k: data[k] for k in results.TRAJECTORY_ARRAYS}
     np.savez(tmp_path / "trajectory.npz", **minimal)
-    run = plots.load_run(tmp_path)
-    assert not plots.demand_is_piecewise_constant(run)
+    run = results.load_run(tmp_path)
+    assert not analysis.demand_is_piecewise_constant(run)
     assert run.knobs == ("torso", "step_length")
-    for p in plots.plot_all(tmp_path):
+    for p in viz.plot_all(tmp_path):
         _check_png(p)
 
 
@@ -226,39 +324,39 @@ def test_fall_in_the_first_step(tmp_path, step_run):
     summary = json.loads((step_run / "summary.json").read_text())
     summary["fall"] = {"time": 0.4, "step": 0, "cause": "knee", "detail": "test"}
     (tmp_path / "summary.json").write_text(json.dumps(summary))
-    run = plots.load_run(tmp_path)
-    assert len(run.step_index) == 0 and plots.fall_of(run)["cause"] == "knee"
-    for p in plots.plot_all(tmp_path):
+    run = results.load_run(tmp_path)
+    assert len(run.step_index) == 0 and analysis.fall_of(run)["cause"] == "knee"
+    for p in viz.plot_all(tmp_path):
         _check_png(p, min_bytes=5_000)
     assert animation.animate(tmp_path, fps=5).stat().st_size > 5_000
 
 
 def test_segments_and_disturbance_window(step_run):
-    run = plots.load_run(step_run)
-    assert plots.demand_is_piecewise_constant(run)
-    assert plots.demand_segments(run) == [
-        plots.Segment(0, 2, 1.0),
-        plots.Segment(3, 5, 1.3),
+    run = results.load_run(step_run)
+    assert analysis.demand_is_piecewise_constant(run)
+    assert analysis.demand_segments(run) == [
+        analysis.Segment(0, 2, 1.0),
+        analysis.Segment(3, 5, 1.3),
     ]
-    assert plots.demand_changes(run) == [3]
-    assert plots.disturbance_window_steps(run) == (4, 4)
-    t0, t1 = plots.disturbance_window_time(run)
+    assert analysis.demand_changes(run) == [3]
+    assert analysis.disturbance_window_steps(run) == (4, 4)
+    t0, t1 = analysis.disturbance_window_time(run)
     row = list(run.step_index).index(4)
     assert (t0, t1) == (run.steps["t_start"][row], run.steps["t_impact"][row])
 
 
-def test_stance_foot_reconstruction(tmp_path):
+def test_stance_foot_reconstruction(tmp_path, model):
     facts = write_synthetic_run(tmp_path, [1.0, 1.1, 1.2, 1.2, 1.0], stance_foot_x=False)
-    traj = plots.load_trajectory(tmp_path / "trajectory.npz")
+    traj = results.load_trajectory(tmp_path / "trajectory.npz")
     assert "stance_foot_x" not in traj
-    x = animation.reconstruct_stance_foot_x(traj["step"], traj["q"], PARAMS)
+    x = pose.reconstruct_stance_foot_x(traj["step"], traj["q"], model)
     step, q = traj["step"], traj["q"]
     changes = np.flatnonzero(np.diff(step) != 0) + 1
     assert len(changes) == 4
     assert np.all(x[: changes[0]] == 0.0)
     for i in changes:
         # the new stance foot is where the previous swing foot was just before the impact
-        swing_world = x[i - 1] + animation.swing_foot_x(q[i - 1], PARAMS)
+        swing_world = x[i - 1] + pose.swing_foot_x(q[i - 1], model)
         assert x[i] == pytest.approx(swing_world, abs=1e-12)
         # ... and (the last sample is < 1 ms before the impact) within 1 cm of the foothold
         assert x[i] == pytest.approx(facts["footholds"][step[i]], abs=1e-2)
@@ -266,18 +364,18 @@ def test_stance_foot_reconstruction(tmp_path):
         a, b = i, (changes[changes > i][0] if np.any(changes > i) else len(x))
         assert np.all(x[a:b] == x[a])
     # world points: the swing foot lands on the next stance foot; no jump of the hip
-    pts = animation.world_points(traj, PARAMS)
+    pts = pose.world_points(traj, model)
     for i in changes:
-        assert pts[i - 1, animation.FOOT_SW, 0] == pytest.approx(pts[i, 0, 0], abs=1e-12)
-        assert np.linalg.norm(pts[i, animation.HIP] - pts[i - 1, animation.HIP]) < 5e-3
+        assert pts[i - 1, pose.FOOT_SW, 0] == pytest.approx(pts[i, 0, 0], abs=1e-12)
+        assert np.linalg.norm(pts[i, pose.HIP] - pts[i - 1, pose.HIP]) < 5e-3
     # with the exact step lengths of steps.csv the footholds are exact
-    steps = plots.load_steps(tmp_path / "steps.csv")
-    lengths = animation.step_lengths_of(steps)
-    exact = animation.reconstruct_stance_foot_x(step, q, PARAMS, step_lengths=lengths)
+    steps = results.load_steps(tmp_path / "steps.csv")
+    lengths = pose.step_lengths_of(steps)
+    exact = pose.reconstruct_stance_foot_x(step, q, model, step_lengths=lengths)
     assert np.allclose(exact[changes], facts["footholds"][step[changes]], atol=1e-12)
     # a recorded stance_foot_x wins
     recorded = dict(traj, stance_foot_x=np.full(len(step), 7.0))
-    assert np.all(animation.stance_foot_x(recorded, PARAMS) == 7.0)
+    assert np.all(pose.stance_foot_x(recorded, model) == 7.0)
 
 
 def test_animate_writes_gif(step_run, tmp_path):
@@ -287,7 +385,7 @@ def test_animate_writes_gif(step_run, tmp_path):
     assert 10_000 < len(data) < 5_000_000
     from PIL import Image
 
-    run = plots.load_run(step_run)
+    run = results.load_run(step_run)
     rows = (run.step_index >= 1) & (run.step_index <= 2)
     duration = run.steps["t_impact"][rows][-1] - run.steps["t_start"][rows][0]
     with Image.open(path) as gif:
@@ -340,10 +438,10 @@ def test_missing_or_malformed_file(tmp_path, step_run, name, corrupt, message):
         target.unlink()
     else:
         target.write_bytes(corrupt(target.read_bytes()))
-    with pytest.raises(plots.ResultFileError, match=message):
-        plots.plot_all(tmp_path)
+    with pytest.raises(results.ResultFileError, match=message):
+        viz.plot_all(tmp_path)
     if name == "trajectory.npz":
-        with pytest.raises(plots.ResultFileError, match=message):
+        with pytest.raises(results.ResultFileError, match=message):
             animation.animate(tmp_path)
 
 
@@ -353,15 +451,15 @@ def test_malformed_values_name_row_and_column(tmp_path, step_run):
     cells = lines[2].split(",")
     cells[header.index("v_actual")] = "fast"
     (tmp_path / "steps.csv").write_text("\n".join([lines[0], lines[1], ",".join(cells)]) + "\n")
-    with pytest.raises(plots.ResultFileError, match=r"row 3, column v_actual.*'fast'"):
-        plots.load_steps(tmp_path / "steps.csv")
+    with pytest.raises(results.ResultFileError, match=r"row 3, column v_actual.*'fast'"):
+        results.load_steps(tmp_path / "steps.csv")
     with np.load(step_run / "trajectory.npz") as data:
         arrays = {k: data[k] for k in data.files}
     arrays["q"] = arrays["q"][:, :4]
     np.savez(tmp_path / "trajectory.npz", **arrays)
-    with pytest.raises(plots.ResultFileError, match=r"trajectory.npz: array q has shape"):
-        plots.load_trajectory(tmp_path / "trajectory.npz")
+    with pytest.raises(results.ResultFileError, match=r"trajectory.npz: array q has shape"):
+        results.load_trajectory(tmp_path / "trajectory.npz")
     del arrays["q"]
     np.savez(tmp_path / "trajectory.npz", **arrays)
-    with pytest.raises(plots.ResultFileError, match=r"missing array\(s\) q"):
-        plots.load_trajectory(tmp_path / "trajectory.npz")
+    with pytest.raises(results.ResultFileError, match=r"missing array\(s\) q"):
+        results.load_trajectory(tmp_path / "trajectory.npz")

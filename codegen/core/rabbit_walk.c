@@ -742,6 +742,14 @@ static double window(const rabbit_walk* w, double sigma) {
   return 2.0 / e * s * s;
 }
 
+/* The window's integral over the rest of the step, int_sigma^1 window ds. */
+static double window_left(const rabbit_walk* w, double sigma) {
+  const double e = w->cfg.impact_window;
+  if (e >= 1.0) return 1.0 - sigma;
+  if (!(sigma < e)) return 0.0;
+  return (e - sigma) / e + sin(2.0 * M_PI * sigma / e) / (2.0 * M_PI);
+}
+
 /* Largest fraction f in [0, 1] (bisection) with kc + f step valid; quick: 1 or 0. */
 static int valid_fraction(rabbit_walk* w, const double* step, int quick, double* f) {
   double k[RABBIT_WALK_NK], lo = 0.0, hi = 1.0, mid;
@@ -775,7 +783,7 @@ static double sign(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); }
  * knobs, then (two or more active) each active knob alone; cut to the valid region. */
 static int law_update(rabbit_walk* w, double v_des, double dv_des, double dt) {
   const rabbit_walk_config* g = &w->cfg;
-  const double e = w->speed - (g->feedback != 0.0 ? w->bias : 0.0) - v_des;
+  const double e = w->speed - v_des;
   const double s_h = e + w->alpha[0] * w->integral;
   const double demand = dv_des - w->alpha[0] * e - w->alpha[1] * s_h;
   double fraction = 0.0, best[RABBIT_WALK_NK] = {0.0, 0.0, 0.0}, step[RABBIT_WALK_NK], f;
@@ -857,12 +865,26 @@ static int supervise(rabbit_walk* w) {
     int out_of_range;
     shaper_update(w, v_des, demand_derivative(g, s) * dsigma, w->period);
     shaper_led(w, lead, &target, &dtarget);
+    if (g->feedback != 0.0) target += w->bias;
+    if (g->feedback != 0.0 && w->bias_known && w->has_walked) {
+      const double lam = exp(-w->t_pred / w->lag);
+      target -= g->feedback_lag * lam / (1.0 - lam) * (w->v_walked - w->sh_v);
+    }
     tube(w, &lo, &hi);
     reference_update(w, target, dtarget, lo, hi, w->period);
     memcpy(w->k_from, w->k_cmd, sizeof w->k_cmd);
     win = window(w, sigma);
+    if (g->feedback != 0.0) w->ff_pending += w->ref_dv * w->period;
     if (win > 0.0) {
-      if ((rc = law_update(w, w->ref_v, w->ref_dv, win * w->period)) != 0) return rc;
+      const double dtw = win * w->period;
+      double dv_ff = w->ref_dv;
+      if (g->feedback != 0.0) { /* what the reference moved, released over the window left */
+        const double left = window_left(w, sigma);
+        const double share = left > 0.0 ? fmin(1.0, win * dsigma * w->period / left) : 1.0;
+        dv_ff = share * w->ff_pending / dtw;
+        w->ff_pending -= share * w->ff_pending;
+      }
+      if ((rc = law_update(w, w->ref_v, dv_ff, dtw)) != 0) return rc;
       memcpy(w->k_cmd, w->kc, sizeof w->kc);
     }
     out_of_range = !(g->speed_min * (1 - g->reach_tol) <= v_des &&
@@ -923,8 +945,10 @@ static int close_step(rabbit_walk* w, double t_imp, rabbit_walk_step* r) {
    * the walked speed is no longer converging to the orbit (the zero dynamics' lag) */
   if (g->feedback != 0.0 && w->has_walked && w->has_F_closed && w->has_prev_walked &&
       fabs(w->speed - w->F_closed) < g->feedback_steady &&
-      fabs(w->v_walked - w->v_prev) < g->feedback_steady)
+      fabs(w->v_walked - w->v_prev) < g->feedback_steady) {
     w->bias += g->feedback_gain * ((w->speed - w->v_walked) - w->bias);
+    w->bias_known = 1;
+  }
   w->F_closed = w->speed;
   w->has_F_closed = 1;
   knob_physical(w, w->kc, phys);
@@ -1319,6 +1343,7 @@ void rabbit_walk_default_config(rabbit_walk_config* cfg) {
   cfg->feedback = 0;
   cfg->feedback_gain = 0.5;
   cfg->feedback_steady = 0.01;
+  cfg->feedback_lag = 0.5;
   cfg->speed_min = 0.0;
   cfg->speed_max = INFINITY;
   cfg->reach_tol = 1e-4;
@@ -1557,6 +1582,7 @@ static const walk_field config_fields[] = {
     WF(rabbit_walk_config, lead), WF(rabbit_walk_config, shaping_delay),
     WF(rabbit_walk_config, integral_band), WF(rabbit_walk_config, feedback),
     WF(rabbit_walk_config, feedback_gain), WF(rabbit_walk_config, feedback_steady),
+    WF(rabbit_walk_config, feedback_lag),
     WF(rabbit_walk_config, speed_min),
     WF(rabbit_walk_config, speed_max), WF(rabbit_walk_config, reach_tol),
     WF(rabbit_walk_config, critic_enabled), WF(rabbit_walk_config, E_max),

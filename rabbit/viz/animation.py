@@ -1,15 +1,8 @@
 """Stick-figure animation (GIF) and stroboscopic snapshots of a walking run.
 
 Reads DIR/trajectory.npz (required), DIR/steps.csv and DIR/summary.json (used when
-present; see rabbit.plots for the formats). Joint positions follow docs/control.md: a link
-of length l at absolute angle a spans l (-cos a, sin a); knee_st = l_t e(q1),
-hip = knee_st + l_f e(q2), head = hip + l_T e(q3), knee_sw = hip - l_f e(q4),
-foot_sw = knee_sw - l_t e(q5), all relative to the stance foot.
-
-The trajectory's q is relative to the current stance foot, and the legs swap at every
-impact; the world x of the stance foot is the ``stance_foot_x`` array when recorded,
-otherwise it is accumulated over the steps (`reconstruct_stance_foot_x`): the new stance
-foot lands where the swing foot was at the last sample before the step index changes.
+present; see rabbit.results for the formats). The robot is drawn from the generated
+kinematics of the run's model (`rabbit.viz.pose`).
 """
 
 from __future__ import annotations
@@ -22,142 +15,50 @@ from matplotlib.animation import PillowWriter
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from codegen.params import ModelParams, load_model
-
-from .plots import (
-    DPI,
+from ..model import Model
+from ..results import (
     STEPS_FILE,
     SUMMARY_FILE,
     TRAJECTORY_FILE,
-    ResultFileError,
     Run,
-    _figure,
     load_steps,
     load_summary,
     load_trajectory,
-    step_slices,
 )
+from .analysis import step_slices
+from .pose import (
+    FOOT_SW,
+    HIP,
+    STANCE_COLOR,
+    STANCE_LEG,
+    SWING_COLOR,
+    SWING_LEG,
+    TORSO,
+    TORSO_COLOR,
+    draw_ground,
+    draw_pose,
+    hip_velocity_x,
+    joint_points,
+    load_model,
+    stance_foot_x,
+    step_lengths_of,
+    world_points,
+)
+from .style import DPI, figure
 
 ANIMATION_FILE = "animation.gif"
 SNAPSHOTS_FILE = "snapshots.png"
 DEFAULT_STEPS = 6  # steps animated by default (around the first demand change)
 MAX_FRAMES = 900  # refuse longer GIFs (30 s at 30 fps): they grow past ~5 MB
 
-STANCE_COLOR = "tab:blue"
-SWING_COLOR = "tab:red"
-TORSO_COLOR = "0.15"
 
-# rows of `joint_points`
-STANCE_FOOT, KNEE_ST, HIP, HEAD, KNEE_SW, FOOT_SW = range(6)
-STANCE_LEG = [STANCE_FOOT, KNEE_ST, HIP]
-SWING_LEG = [HIP, KNEE_SW, FOOT_SW]
-TORSO = [HIP, HEAD]
-
-
-def _e(a: np.ndarray) -> np.ndarray:
-    """Link direction e(a) = (-cos a, sin a) (clockwise from the backward horizontal)."""
-    return np.stack([-np.cos(a), np.sin(a)], axis=-1)
-
-
-def joint_points(q: np.ndarray, params: ModelParams) -> np.ndarray:
-    """Points (..., 6, 2) of the robot relative to its stance foot, for q of shape (..., 5):
-    stance foot, stance knee, hip, head, swing knee, swing foot."""
-    q = np.asarray(q, dtype=float)
-    lt, lf, lT = params.tibia.length, params.femur.length, params.torso.length
-    foot = np.zeros(q.shape[:-1] + (2,))
-    knee_st = lt * _e(q[..., 0])
-    hip = knee_st + lf * _e(q[..., 1])
-    head = hip + lT * _e(q[..., 2])
-    knee_sw = hip - lf * _e(q[..., 3])
-    foot_sw = knee_sw - lt * _e(q[..., 4])
-    return np.stack([foot, knee_st, hip, head, knee_sw, foot_sw], axis=-2)
-
-
-def swing_foot_x(q: np.ndarray, params: ModelParams) -> np.ndarray:
-    """x of the swing foot relative to the stance foot (the step length at impact)."""
-    return joint_points(q, params)[..., FOOT_SW, 0]
-
-
-def hip_velocity_x(q: np.ndarray, dq: np.ndarray, params: ModelParams) -> np.ndarray:
-    """Forward velocity of the hip [m/s]: d/dt (l_t e(q1) + l_f e(q2))_x."""
-    lt, lf = params.tibia.length, params.femur.length
-    return lt * np.sin(q[..., 0]) * dq[..., 0] + lf * np.sin(q[..., 1]) * dq[..., 1]
-
-
-def reconstruct_stance_foot_x(
-    step: np.ndarray,
-    q: np.ndarray,
-    params: ModelParams,
-    x0: float = 0.0,
-    step_lengths: Mapping[int, float] | None = None,
-) -> np.ndarray:
-    """World x of the stance foot at each sample, accumulated over the steps.
-
-    At each sample i where the step index changes, the new stance foot is the old one plus
-    the swing-foot x of sample i - 1 (the last pose before the impact). That pose is up to
-    one sample before the impact, so each step comes out short by the swing foot's travel
-    in that time (a few mm at 1 ms); `step_lengths` (step index -> step length, as in
-    steps.csv) replaces it by the exact length for the steps it names.
-    """
-    step = np.asarray(step)
-    q = np.asarray(q, dtype=float)
-    x = np.full(step.shape, float(x0))
-    for i in np.flatnonzero(np.diff(step) != 0) + 1:
-        length = None if step_lengths is None else step_lengths.get(int(step[i - 1]))
-        if length is None or not np.isfinite(length):
-            length = swing_foot_x(q[i - 1], params)
-        x[i:] += length
-    return x
-
-
-def stance_foot_x(
-    trajectory: dict[str, np.ndarray],
-    params: ModelParams,
-    step_lengths: Mapping[int, float] | None = None,
-) -> np.ndarray:
-    """The recorded ``stance_foot_x`` if present, else `reconstruct_stance_foot_x`."""
-    if "stance_foot_x" in trajectory:
-        return np.asarray(trajectory["stance_foot_x"], dtype=float)
-    return reconstruct_stance_foot_x(
-        trajectory["step"], trajectory["q"], params, step_lengths=step_lengths
-    )
-
-
-def world_points(
-    trajectory: dict[str, np.ndarray],
-    params: ModelParams,
-    step_lengths: Mapping[int, float] | None = None,
-) -> np.ndarray:
-    """Points (n, 6, 2) of the robot in the world frame (see `joint_points`)."""
-    pts = joint_points(trajectory["q"], params)
-    pts[..., 0] += stance_foot_x(trajectory, params, step_lengths)[:, None]
-    return pts
-
-
-def step_lengths_of(steps: dict[str, np.ndarray] | None) -> dict[int, float] | None:
-    """step index -> step length from a loaded steps.csv (None without one)."""
-    if not steps or "step_length" not in steps:
-        return None
-    return dict(zip(steps["step"].tolist(), steps["step_length"].tolist()))
-
-
-# ---------------------------------------------------------------- loading
-
-
-def _load_optional(out_dir: Path):
-    """(trajectory, steps or None, summary or None): steps.csv and summary.json may be
+def _load_optional(out_dir: Path) -> tuple[dict, dict | None, dict]:
+    """(trajectory, steps or None, summary or {}): steps.csv and summary.json may be
     absent, but a present file must be well formed."""
     traj = load_trajectory(out_dir / TRAJECTORY_FILE)
     steps = load_steps(out_dir / STEPS_FILE) if (out_dir / STEPS_FILE).exists() else None
     summary = load_summary(out_dir / SUMMARY_FILE) if (out_dir / SUMMARY_FILE).exists() else {}
     return traj, steps, summary
-
-
-def _model_params(summary: dict, model: str | Path | None) -> ModelParams:
-    name = model if model is not None else summary.get("model", "rabbit")
-    if not isinstance(name, (str, Path)):
-        name = "rabbit"
-    return load_model(name)
 
 
 def _default_steps(
@@ -182,6 +83,7 @@ def _default_steps(
 
 
 def _step_mask(step: np.ndarray, steps: tuple[int, int]) -> np.ndarray:
+    """The samples of steps first..last (inclusive); ValueError when there are none."""
     first, last = steps
     if first > last:
         raise ValueError(f"steps=({first}, {last}): the first step is after the last")
@@ -203,64 +105,24 @@ def gif_frame_interval(fps: int) -> float:
     return (int(1000 / fps) // 10) / 100.0
 
 
-# ---------------------------------------------------------------- drawing
-
-
-def _ground(ax, x_min: float, x_max: float, footholds: np.ndarray) -> None:
-    ax.axhline(0.0, color="0.3", lw=1.2, zorder=1)
-    ax.fill_between([x_min, x_max], -0.2, 0.0, color="0.88", zorder=0, lw=0)
-    ax.plot(
-        footholds, np.zeros_like(footholds), ls="none", marker="^", ms=5, color="0.45", zorder=1
-    )
-
-
-def draw_pose(ax, points: np.ndarray, alpha: float = 1.0, lw: float = 3.0, joints: bool = True):
-    """Draw one pose (6 world points, `joint_points` order); returns the artists."""
-    artists = []
-    for idx, color in ((STANCE_LEG, STANCE_COLOR), (SWING_LEG, SWING_COLOR), (TORSO, TORSO_COLOR)):
-        (line,) = ax.plot(
-            points[idx, 0],
-            points[idx, 1],
-            color=color,
-            lw=lw,
-            alpha=alpha,
-            solid_capstyle="round",
-            zorder=3,
-        )
-        artists.append(line)
-    if joints:
-        (dots,) = ax.plot(
-            points[:, 0],
-            points[:, 1],
-            ls="none",
-            marker="o",
-            ms=lw + 1.5,
-            color="black",
-            alpha=alpha,
-            zorder=4,
-        )
-        artists.append(dots)
-    return artists
-
-
 def plot_snapshots(
     run: Run | None = None,
     step: int | None = None,
     interval: float = 0.05,
     *,
-    trajectory: dict[str, np.ndarray] | None = None,
-    params: ModelParams | None = None,
+    trajectory: Mapping[str, np.ndarray] | None = None,
+    model: Model | None = None,
 ) -> Figure:
     """Stroboscopic view of one step: poses every `interval` seconds overlaid, alpha
     growing with time, plus the hip and swing-foot paths. Default: the middle step.
 
-    Takes a loaded `Run` (rabbit.plots.load_run) or a bare `trajectory` dict; the step's
-    length, duration and speed come from steps.csv when the run has it."""
+    Takes a loaded `Run` (rabbit.results.load_run) or a bare `trajectory` dict; the
+    step's length, duration and speed come from steps.csv when the run has it. `model`:
+    the kinematics (default: summary.json's model, else "rabbit")."""
     if run is None and trajectory is None:
         raise ValueError("plot_snapshots needs a run or a trajectory")
     traj = trajectory if trajectory is not None else run.trajectory
-    if params is None:
-        params = _model_params(run.summary if run is not None else {}, None)
+    model = load_model(run.summary if run is not None else {}, model)
     slices = dict(step_slices(traj["step"]))
     if step is None:
         complete = list(slices)[:-1] or list(slices)  # the last one may be unfinished
@@ -272,8 +134,8 @@ def plot_snapshots(
     sl = slices[step]
     t = traj["t"][sl]
     lengths = step_lengths_of(run.steps) if run is not None else None
-    x0 = float(stance_foot_x(traj, params, lengths)[sl][0])
-    pts = joint_points(traj["q"][sl], params)
+    x0 = float(stance_foot_x(traj, model, lengths)[sl][0])
+    pts = joint_points(traj["q"][sl], model)
     pts[..., 0] += x0
     times = np.arange(t[0], t[-1] + 1e-9, interval)
     idx = np.unique(np.append(np.searchsorted(t, times).clip(0, len(t) - 1), len(t) - 1))
@@ -282,9 +144,9 @@ def plot_snapshots(
     x_min, x_max = xs.min() - 0.25, xs.max() + 0.25
     y_min, y_max = -0.08, pts[..., 1].max() + 0.1
     aspect = (x_max - x_min) / (y_max - y_min)
-    fig = _figure(float(np.clip(5.5 * aspect + 3.0, 7.0, 16.0)), 6.5)
+    fig = figure(float(np.clip(5.5 * aspect + 3.0, 7.0, 16.0)), 6.5)
     ax = fig.subplots()
-    _ground(ax, x_min, x_max, np.array([x0, x0 + pts[-1, FOOT_SW, 0]]))
+    draw_ground(ax, x_min, x_max, np.array([x0, x0 + pts[-1, FOOT_SW, 0]]))
     for k, i in enumerate(idx):
         a = 0.15 + 0.85 * k / max(1, len(idx) - 1)
         draw_pose(ax, pts[i], alpha=a, lw=2.4, joints=True)
@@ -331,7 +193,7 @@ def snapshots(
     out_dir = Path(out_dir)
     traj, steps_table, summary = _load_optional(out_dir)
     run = Run(out_dir, steps_table or {}, traj, summary)
-    fig = plot_snapshots(run, step, interval, params=_model_params(summary, None))
+    fig = plot_snapshots(run, step, interval, model=load_model(summary))
     path = Path(path) if path is not None else out_dir / SNAPSHOTS_FILE
     fig.savefig(path, dpi=DPI)
     return path
@@ -343,20 +205,20 @@ def animate(
     fps: int = 30,
     path: Path | None = None,
     *,
-    model: str | Path | None = None,
+    model: str | Path | Model | None = None,
     dpi: int = 100,
 ) -> Path:
     """Write a real-time stick-figure GIF of steps `steps` = (first, last), inclusive.
 
-    Default: DEFAULT_STEPS steps around the middle of the run, written to
-    DIR/animation.gif. Ground with footholds, stance leg (blue), swing leg (red), torso,
-    joints as dots, the camera following the hip, and a text with time, step, hip speed,
-    the step's average speed and the demand. `model` overrides summary.json's model
-    (default "rabbit") for the link lengths.
+    Default: DEFAULT_STEPS steps around the first demand change (else the middle of the
+    run), written to DIR/animation.gif. Ground with footholds, stance leg (blue), swing
+    leg (red), torso, joints as dots, the camera following the hip, and a text with time,
+    step, hip speed, the step's average speed and the demand. `model` overrides summary.json's model
+    (default "rabbit") for the kinematics.
     """
     out_dir = Path(out_dir)
     traj, steps_table, summary = _load_optional(out_dir)
-    params = _model_params(summary, model)
+    kinematics = load_model(summary, model)
     dt_frame = gif_frame_interval(fps)
     step_of = traj["step"]
     if steps is None:
@@ -374,18 +236,18 @@ def animate(
         )
     frames = sel[np.searchsorted(t, frame_times).clip(0, len(t) - 1)]
     lengths = step_lengths_of(steps_table)
-    pts = world_points(traj, params, lengths)
-    v_hip = hip_velocity_x(traj["q"], traj["dq"], params)
+    pts = world_points(traj, kinematics, lengths)
+    v_hip = hip_velocity_x(traj["q"][frames], traj["dq"][frames], kinematics)
     v_step = {}
     if steps_table is not None:
         v_step = dict(zip(steps_table["step"].tolist(), steps_table["v_actual"].tolist()))
     v_des = traj.get("v_desired")
     tau = traj.get("tau_dist")
-    footholds = np.unique(np.round(stance_foot_x(traj, params, lengths)[sel], 9))
+    footholds = np.unique(np.round(stance_foot_x(traj, kinematics, lengths)[sel], 9))
     footholds = np.append(footholds, pts[sel[-1], FOOT_SW, 0])
 
     height = float(pts[sel][..., 1].max()) + 0.32  # room above the head for the text box
-    fig = _figure(8, 4.5)
+    fig = figure(8, 4.5)
     fig.set_dpi(dpi)
     fig.set_layout_engine("none")
     box = (0.01, 0.01, 0.98, 0.92)  # axes in figure fractions
@@ -396,7 +258,7 @@ def animate(
     ax.set_ylim(-0.12, height)
     x_lo = pts[sel][..., 0].min() - half_width
     x_hi = pts[sel][..., 0].max() + half_width
-    _ground(ax, x_lo, x_hi, footholds)
+    draw_ground(ax, x_lo, x_hi, footholds)
     # no axes (their ticks move with the camera and cost most of a frame): a ruler on the
     # ground instead, ticks every 0.25 m and labels every metre
     ax.set_axis_off()
@@ -433,7 +295,7 @@ def animate(
     )
     trail_samples = int(round(1.0 / max(np.median(np.diff(t)), 1e-6))) if len(t) > 1 else 1
 
-    def update(i: int):
+    def update(i: int, v: float) -> None:
         p = pts[i]
         for line, idx in zip(lines[:3], (STANCE_LEG, SWING_LEG, TORSO)):
             line.set_data(p[idx, 0], p[idx, 1])
@@ -443,7 +305,7 @@ def animate(
         hip_x = p[HIP, 0]
         ax.set_xlim(hip_x - half_width, hip_x + half_width)
         k = int(step_of[i])
-        info = f"t = {t_all[i]:7.3f} s   step {k}\nv_hip = {v_hip[i]:5.2f} m/s"
+        info = f"t = {t_all[i]:7.3f} s   step {k}\nv_hip = {v:5.2f} m/s"
         if k in v_step:
             info += f"   step avg {v_step[k]:4.2f} m/s"
         if v_des is not None:
@@ -451,13 +313,12 @@ def animate(
         if tau is not None and np.any(tau[i] != 0):
             info += "\nDISTURBANCE " + " ".join(f"{x:+.0f}" for x in tau[i]) + " N m"
         text.set_text(info)
-        return [*lines, trail, text]
 
     path = Path(path) if path is not None else out_dir / ANIMATION_FILE
     writer = PillowWriter(fps=fps)
     with writer.saving(fig, path, dpi):  # one draw per frame (FuncAnimation draws twice)
-        for i in frames:
-            update(int(i))
+        for i, v in zip(frames, v_hip):
+            update(int(i), float(v))
             writer.grab_frame()
     return path
 
@@ -465,16 +326,8 @@ def animate(
 __all__ = [
     "ANIMATION_FILE",
     "SNAPSHOTS_FILE",
-    "ResultFileError",
     "animate",
-    "draw_pose",
     "gif_frame_interval",
-    "hip_velocity_x",
-    "joint_points",
     "plot_snapshots",
-    "reconstruct_stance_foot_x",
     "snapshots",
-    "stance_foot_x",
-    "swing_foot_x",
-    "world_points",
 ]

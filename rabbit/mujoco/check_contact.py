@@ -1,26 +1,5 @@
-"""Map between MuJoCo's state of the exported model and rabbit's, and verify the export.
+"""Verify the MuJoCo export's contact against rabbit's rigid model: touchdown and stance.
 
-rabbit's state is (q, dq): five absolute link angles, stance tibia, stance femur, torso,
-swing femur, swing tibia, each the angle of the vector from the link's lower joint to its
-upper joint, clockwise from the backward horizontal, with the stance foot at the origin.
-The MJCF of `rabbit.mjcf` is a chain rooted at foot a: qpos = (x, z, theta_1..theta_5) for
-the floating model (x, z: position of foot a) or qpos = theta for the welded one. The
-absolute angles of (tibia_a, femur_a, torso, femur_b, tibia_b) are
-
-    a = pi/2 + T theta,   T = lower-triangular matrix of ones,
-
-so q = a when leg a is the stance leg and q = reverse(a) when leg b is; dq maps the same
-way through T. Kinetic energy 1/2 dtheta' M dtheta = 1/2 dq' (T^-T M T^-1) dq, so rabbit's
-D(q) = T^-T M T^-1 and G(q) = T^-T g_mj, with M from `mj_fullM` and g_mj = qfrc_bias at
-zero velocity (welded model). Motor ctrl = rabbit's u with leg a as stance, reversed with
-leg b.
-
-Checks (tests/test_mujoco.py bounds each):
-
-* `dynamics_errors`: D, G and the forward dynamics ddq(q, dq, u) at random states against
-  `rabbit.Model`, welded model: equal to rounding (~1e-15 relative).
-* `energy_drift`: welded model, zero torque, RK4 with a fine step: total energy drift
-  over a free fall of the pinned robot (~1e-11 J of 300 J over 0.5 s at 0.1 ms).
 * `impact_check`: the floating model with contact, started at a gait's pre-impact state
   (swing foot on the floor, moving down), with the orbit's torques or none; MuJoCo resolves
   the touchdown with its soft contact, and the velocities 2 ms later are compared with
@@ -28,6 +7,8 @@ Checks (tests/test_mujoco.py bounds each):
   window (which removes the smooth motion from the comparison).
 * `stance_check`: single support held by contact against the pinned-foot model under the
   same feedforward torque.
+
+tests/test_mujoco.py bounds each.
 """
 
 from __future__ import annotations
@@ -37,235 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from codegen.params import ModelParams, load_model
-
-from .mjcf import to_mjcf
-
-T_CHAIN = np.tril(np.ones((5, 5)))
-"""d a = T_CHAIN d theta: absolute angles of the chain from its hinge angles."""
-T_CHAIN_INV = np.linalg.inv(T_CHAIN)
-REVERSE = np.eye(5)[::-1].copy()
-"""Leg relabeling: (q1..q5) -> (q5..q1); also ctrl <-> u with leg b as stance."""
-
-
-def _mujoco():
-    import mujoco
-
-    return mujoco
-
-
-def build(params: ModelParams | str = "rabbit", **mjcf_options):
-    """(MjModel, MjData) of the exported model; `params` is a ModelParams or a model name."""
-    mujoco = _mujoco()
-    if not isinstance(params, ModelParams):
-        params = load_model(params)
-    model = mujoco.MjModel.from_xml_string(to_mjcf(params, **mjcf_options))
-    return model, mujoco.MjData(model)
-
-
-# ---------------------------------------------------------------- coordinate maps
-
-
-def _split(qpos, qvel):
-    qpos, qvel = np.asarray(qpos, float), np.asarray(qvel, float)
-    return qpos[-5:], qvel[-5:]
-
-
-def rabbit_state(qpos, qvel, stance: str = "a") -> tuple[np.ndarray, np.ndarray]:
-    """rabbit's (q, dq) from MuJoCo's qpos, qvel (floating or welded), leg `stance` down."""
-    theta, dtheta = _split(qpos, qvel)
-    a = math.pi / 2 + T_CHAIN @ theta
-    da = T_CHAIN @ dtheta
-    if stance == "a":
-        return a, da
-    if stance == "b":
-        return REVERSE @ a, REVERSE @ da
-    raise ValueError(f"stance must be 'a' or 'b', got {stance!r}")
-
-
-def _e(a):
-    return np.array([-np.cos(a), np.sin(a)])
-
-
-def _de(a, da):
-    return np.array([np.sin(a), np.cos(a)]) * da
-
-
-def swing_foot_offset(q, dq, params: ModelParams) -> tuple[np.ndarray, np.ndarray]:
-    """Swing foot minus stance foot, position [m] and velocity [m/s], in rabbit's (x, y)."""
-    lt, lf = params.tibia.length, params.femur.length
-    coeff = (lt, lf, 0.0, -lf, -lt)
-    pos = sum(c * _e(q[i]) for i, c in enumerate(coeff))
-    vel = sum(c * _de(q[i], dq[i]) for i, c in enumerate(coeff))
-    return pos, vel
-
-
-def mujoco_state(
-    q,
-    dq,
-    params: ModelParams,
-    *,
-    stance: str = "a",
-    foot=(0.0, 0.0),
-    foot_velocity=(0.0, 0.0),
-    welded: bool = False,
-) -> tuple[np.ndarray, np.ndarray]:
-    """MuJoCo (qpos, qvel) of rabbit's (q, dq) with the stance foot at `foot` (x, y) [m],
-    moving at `foot_velocity` [m/s] (0 for a foot on the ground). welded: the 5-DOF model
-    (stance must be 'a' and the foot at the origin)."""
-    q, dq = np.asarray(q, float), np.asarray(dq, float)
-    foot, foot_velocity = np.asarray(foot, float), np.asarray(foot_velocity, float)
-    if stance == "a":
-        a, da = q, dq
-        base, dbase = foot, foot_velocity
-    elif stance == "b":
-        a, da = REVERSE @ q, REVERSE @ dq
-        off, doff = swing_foot_offset(q, dq, params)
-        base, dbase = foot + off, foot_velocity + doff
-    else:
-        raise ValueError(f"stance must be 'a' or 'b', got {stance!r}")
-    theta = T_CHAIN_INV @ (a - math.pi / 2)
-    dtheta = T_CHAIN_INV @ da
-    if welded:
-        if stance != "a" or np.any(foot) or np.any(foot_velocity):
-            raise ValueError("the welded model pins foot a at the origin")
-        return theta, dtheta
-    return np.concatenate([base, theta]), np.concatenate([dbase, dtheta])
-
-
-def ctrl_from_u(u, stance: str = "a") -> np.ndarray:
-    """Motor ctrl (knee_a, hip_a, hip_b, knee_b) from rabbit's u (stance knee, stance hip,
-    swing hip, swing knee)."""
-    u = np.asarray(u, float)
-    return u.copy() if stance == "a" else u[::-1].copy()
-
-
-def u_from_ctrl(ctrl, stance: str = "a") -> np.ndarray:
-    """Inverse of `ctrl_from_u`."""
-    return ctrl_from_u(ctrl, stance)
-
-
-def foot_forces(m, d) -> tuple[float, float]:
-    """Normal force [N] on foot a and foot b (touch sensors) after mj_step / mj_forward."""
-    return (
-        float(d.sensordata[m.sensor("foot_a_touch").adr[0]]),
-        float(d.sensordata[m.sensor("foot_b_touch").adr[0]]),
-    )
-
-
-def mass_matrix(m, d, q) -> np.ndarray:
-    """rabbit's D(q) computed by MuJoCo on the welded model (m, d)."""
-    mujoco = _mujoco()
-    d.qpos[:] = T_CHAIN_INV @ (np.asarray(q, float) - math.pi / 2)
-    d.qvel[:] = 0.0
-    mujoco.mj_forward(m, d)
-    full = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, full)
-    return T_CHAIN_INV.T @ full @ T_CHAIN_INV
-
-
-def gravity_vector(m, d, q) -> np.ndarray:
-    """rabbit's G(q) computed by MuJoCo (qfrc_bias at zero velocity) on the welded model."""
-    mujoco = _mujoco()
-    d.qpos[:] = T_CHAIN_INV @ (np.asarray(q, float) - math.pi / 2)
-    d.qvel[:] = 0.0
-    mujoco.mj_forward(m, d)
-    return T_CHAIN_INV.T @ d.qfrc_bias
-
-
-def forward_dynamics(m, d, q, dq, u) -> np.ndarray:
-    """rabbit's ddq under joint torques u computed by MuJoCo on the welded model."""
-    mujoco = _mujoco()
-    d.qpos[:] = T_CHAIN_INV @ (np.asarray(q, float) - math.pi / 2)
-    d.qvel[:] = T_CHAIN_INV @ np.asarray(dq, float)
-    d.ctrl[:] = ctrl_from_u(u)
-    mujoco.mj_forward(m, d)
-    return T_CHAIN @ d.qacc
-
-
-def random_states(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """n random (q, dq, u): angles within 1 rad of vertical, |dq| <= 3 rad/s, |u| <= 100 N m."""
-    rng = np.random.default_rng(seed)
-    q = math.pi / 2 + rng.uniform(-1.0, 1.0, (n, 5))
-    dq = rng.uniform(-3.0, 3.0, (n, 5))
-    u = rng.uniform(-100.0, 100.0, (n, 4))
-    return q, dq, u
-
-
-def _rel(a, b) -> float:
-    return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1e-300))
-
-
-def dynamics_errors(model: str = "rabbit", n: int = 20, seed: int = 0) -> dict:
-    """Max relative error (max |difference| / max |rabbit's|) of D, G and ddq at n random
-    states, MuJoCo's welded model against `rabbit.Model.load(model)`."""
-    from .model import Model
-
-    rm = Model.load(model)
-    m, d = build(rm.params, weld_stance=True)
-    out = {"mass_matrix": 0.0, "gravity": 0.0, "forward_dynamics": 0.0}
-    for q, dq, u in zip(*random_states(n, seed)):
-        out["mass_matrix"] = max(out["mass_matrix"], _rel(mass_matrix(m, d, q), rm.mass_matrix(q)))
-        out["gravity"] = max(
-            out["gravity"], _rel(gravity_vector(m, d, q), rm.gravity_vector(q).ravel())
-        )
-        out["forward_dynamics"] = max(
-            out["forward_dynamics"],
-            _rel(forward_dynamics(m, d, q, dq, u), rm.forward_dynamics(q, dq, u).ravel()),
-        )
-    out["states"] = n
-    return out
-
-
-# ---------------------------------------------------------------- energy
-
-
-def energy_drift(
-    model: str = "rabbit",
-    *,
-    duration: float = 0.5,
-    timestep: float = 1e-4,
-    q0=None,
-    dq0=None,
-) -> dict:
-    """Zero-torque motion of the welded robot (stance foot pinned), RK4 at `timestep`.
-
-    Starts at (q0, dq0) (default: a nearly upright pose with 1 rad/s on every link), and
-    returns the initial energy E0 [J], its agreement with rabbit's energy, the largest
-    |E(t) - E0| [J] and that divided by E_scale = max kinetic energy reached [J].
-    """
-    mujoco = _mujoco()
-    from .model import Model
-
-    rm = Model.load(model)
-    m, d = build(rm.params, weld_stance=True, timestep=timestep, integrator="RK4")
-    q0 = np.array([1.75, 1.45, 1.6, 1.7, 1.9]) if q0 is None else np.asarray(q0, float)
-    dq0 = np.ones(5) if dq0 is None else np.asarray(dq0, float)
-    d.qpos[:], d.qvel[:] = mujoco_state(q0, dq0, rm.params, welded=True)
-    mujoco.mj_forward(m, d)
-    T0, V0 = rm.energy(q0, dq0)
-    e0 = float(d.energy.sum())
-    drift, kinetic = 0.0, float(d.energy[1])
-    for _ in range(int(round(duration / timestep))):
-        mujoco.mj_step(m, d)
-        mujoco.mj_forward(m, d)  # energy of the new state
-        drift = max(drift, abs(float(d.energy.sum()) - e0))
-        kinetic = max(kinetic, float(d.energy[1]))
-    q, dq = rabbit_state(d.qpos, d.qvel)
-    T1, V1 = rm.energy(q, dq)
-    return {
-        "E0": e0,
-        "E0_vs_rabbit": abs(e0 - (T0 + V0)),
-        "max_drift": drift,
-        "relative_drift": drift / kinetic,
-        "E_scale": kinetic,
-        "rabbit_energy_end_drift": abs((T1 + V1) - (T0 + V0)),
-        "duration": duration,
-        "timestep": timestep,
-    }
-
-
-# ---------------------------------------------------------------- impact
+from .mjcf import build, require_mujoco
+from .state import ctrl_from_u, mujoco_state, rabbit_state, swing_foot_offset, u_from_ctrl
 
 
 @dataclass
@@ -359,11 +113,11 @@ def impact_check(
     over by then) against two references: the rigid map alone, and the rigid model over the
     same window with the same torque history and the impact at the start of the step in
     which MuJoCo first felt the contact.
-    mjcf_options go to `rabbit.mjcf.to_mjcf`.
+    mjcf_options go to `rabbit.mujoco.mjcf.to_mjcf`.
     """
-    mujoco = _mujoco()
-    from .gait import load_gait
-    from .model import Model
+    mujoco = require_mujoco()
+    from ..gait import load_gait
+    from ..model import Model
 
     rm = Model.load(model)
     if gait is None:
@@ -466,9 +220,6 @@ def impact_check(
     )
 
 
-# ---------------------------------------------------------------- single support on contact
-
-
 def stance_check(
     gait=None,
     *,
@@ -489,10 +240,10 @@ def stance_check(
     [N] and the largest swing-foot normal force [N] (a scuff, which the pinned model
     ignores: the swing foot starts on the floor).
     """
-    mujoco = _mujoco()
-    from .gait import load_gait
-    from .hybrid import post_impact_orbit_state
-    from .model import Model
+    mujoco = require_mujoco()
+    from ..gait import load_gait
+    from ..hybrid import post_impact_orbit_state
+    from ..model import Model
 
     rm = Model.load(model)
     if gait is None:

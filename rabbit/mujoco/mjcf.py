@@ -60,7 +60,7 @@ plastic impact that rabbit's impact map assumes:
 * solimp = (0.99, 0.999, 0.001, 0.5, 2): the constraint takes 99-99.9 % of the force
   that would meet its reference acceleration.
 
-Measured with these defaults (rabbit.mujoco_check, MuJoCo 4.0.1, on five gaits: the
+Measured with these defaults (rabbit.mujoco.check_contact, MuJoCo 4.0.1, on five gaits: the
 committed paper and low-torque gaits and the family at 0.6, 1.0 and 1.4 m/s): a strike is
 over in one 0.1 ms step (the foot's speed falls below 1 % of its strike speed) without
 rebound or slip (< 1 um); that step's impulse is within 1.7 % of the rigid map's, and
@@ -76,7 +76,9 @@ foot a there (rabbit's single support with leg a as stance), and contact is disa
 5-DOF model is the one whose mass matrix and gravity equal rabbit's D(q) and G(q) after the
 change of coordinates; use it with a fine timestep and RK4 for energy checks.
 
-Command line: `python -m rabbit.mjcf FILE [--model NAME_OR_PATH] [--friction MU]
+`build` loads the text into MuJoCo (the optional `mujoco` package, imported on first use).
+
+Command line: `python -m rabbit.mujoco.mjcf FILE [--model NAME_OR_PATH] [--friction MU]
 [--torque-limit N] [--timestep S] [--weld-stance]` writes FILE.
 """
 
@@ -85,11 +87,13 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 from codegen.params import ModelParams, load_model
 
-from ._cli import InputError, Parser, out_file
-from ._cli import run as run_cli
+from .._cli import InputError, Parser, out_file
+from .._cli import run as run_cli
 
 FOOT_RADIUS = 1e-4
 """[m] radius of the foot spheres: small enough to be a point foot."""
@@ -228,8 +232,8 @@ def to_mjcf(
         for n, g in zip(ACTUATOR_NAMES, ACTUATOR_GEARS)
     )
     return f"""<mujoco model="{params.name}">
-  <!-- Written by rabbit.mjcf from {Path(params.source).name or "a model file"}
-       (sha256 {params.sha256 or "unknown"}). Planar five-link biped; see rabbit/mjcf.py
+  <!-- Written by rabbit.mujoco.mjcf from {Path(params.source).name or "a model file"}
+       (sha256 {params.sha256 or "unknown"}). Planar five-link biped; see rabbit/mujoco/mjcf.py
        for the conventions. weld_stance={weld_stance} -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="{_f(timestep)}" gravity="0 0 {_f(-params.gravity)}"
@@ -279,9 +283,33 @@ def to_mjcf(
 """
 
 
+class MujocoUnavailableError(RuntimeError):
+    """The `mujoco` package is not installed."""
+
+
+def require_mujoco() -> ModuleType:
+    """The `mujoco` module, or MujocoUnavailableError naming `pip install mujoco`."""
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise MujocoUnavailableError(
+            f"the MuJoCo plant needs the mujoco package ({exc}): pip install mujoco"
+        ) from None
+    return mujoco
+
+
+def build(params: ModelParams | str = "rabbit", **mjcf_options) -> tuple[Any, Any]:
+    """(MjModel, MjData) of the exported model; `params` is a ModelParams or a model name."""
+    mujoco = require_mujoco()
+    if not isinstance(params, ModelParams):
+        params = load_model(params)
+    model = mujoco.MjModel.from_xml_string(to_mjcf(params, **mjcf_options))
+    return model, mujoco.MjData(model)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = Parser(
-        prog="python -m rabbit.mjcf",
+        prog="python -m rabbit.mujoco.mjcf",
         description="Write the MuJoCo (MJCF) model of a RABBIT model file.",
     )
     parser.add_argument("file", type=Path, help="the .xml file to write")

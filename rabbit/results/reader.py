@@ -1,9 +1,7 @@
-"""The files of a run, read back: steps.csv, trajectory.npz and summary.json (docs/results.md).
-
-`load_run(DIR)` returns a `Run` with numpy arrays; `rabbit.results.load(DIR)` is the public
-entry point (also as pandas DataFrames). A missing or malformed file raises ResultFileError
-naming the file.
-"""
+"""The files of a run, read back: steps.csv, trajectory.npz and summary.json, checked against
+the schema (docs/results.md). `load_run(DIR)` returns a `Run` with numpy arrays; `load(DIR)`
+is the public entry point (also as pandas DataFrames). A missing or malformed file raises
+ResultFileError naming the file."""
 
 from __future__ import annotations
 
@@ -16,36 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import REQUIRED_STEP_COLUMNS
-from .results import STEP_COLUMNS as WRITTEN_STEP_COLUMNS
-
-STEPS_FILE = "steps.csv"
-TRAJECTORY_FILE = "trajectory.npz"
-SUMMARY_FILE = "summary.json"
-
-STEP_COLUMNS = REQUIRED_STEP_COLUMNS
-"""The columns every steps.csv has (older runs may lack the others)."""
-OPTIONAL_STEP_COLUMNS = tuple(c for c in WRITTEN_STEP_COLUMNS if c not in REQUIRED_STEP_COLUMNS)
-_INTEGER_COLUMNS = ("step", "saturated", "disturbed")
-
-# name -> allowed widths of the second axis (None: a 1-D array of length n)
-TRAJECTORY_ARRAYS: dict[str, tuple[int, ...] | None] = {
-    "t": None,
-    "q": (5,),
-    "dq": (5,),
-    "u": (4,),
-    "psi": None,
-    "step": None,
-}
-OPTIONAL_TRAJECTORY_ARRAYS: dict[str, tuple[int, ...] | None] = {
-    "beta_c": (1, 2),
-    "alpha": (2,),
-    "v_desired": None,
-    "tau_dist": (4,),
-    "y_norm": None,
-    "stance_foot_x": None,
-    "pace": None,
-}
+from .schema import (
+    INTEGER_STEP_COLUMNS,
+    OPTIONAL_TRAJECTORY_ARRAYS,
+    REQUIRED_STEP_COLUMNS,
+    STEPS_FILE,
+    SUMMARY_FILE,
+    TRAJECTORY_ARRAYS,
+    TRAJECTORY_FILE,
+)
 
 
 class ResultFileError(ValueError):
@@ -88,11 +65,8 @@ class Run:
         return " | ".join(parts)
 
 
-# ---------------------------------------------------------------- loading
-
-
 def load_steps(path: Path) -> dict[str, np.ndarray]:
-    """Read steps.csv: the required columns `STEP_COLUMNS`, any others as floats."""
+    """Read steps.csv: the required columns `REQUIRED_STEP_COLUMNS`, any others as floats."""
     path = Path(path)
     if not path.is_file():
         raise ResultFileError(f"{path}: missing (expected the per-step table {STEPS_FILE})")
@@ -104,9 +78,9 @@ def load_steps(path: Path) -> dict[str, np.ndarray]:
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise ResultFileError(f"{path}: cannot be read as CSV: {exc}") from exc
     if not header:
-        raise ResultFileError(f"{path}: empty, expected a header {','.join(STEP_COLUMNS)}")
+        raise ResultFileError(f"{path}: empty, expected a header {','.join(REQUIRED_STEP_COLUMNS)}")
     header = [h.strip() for h in header]
-    missing = [c for c in STEP_COLUMNS if c not in header]
+    missing = [c for c in REQUIRED_STEP_COLUMNS if c not in header]
     if missing:
         raise ResultFileError(f"{path}: missing column(s) {', '.join(missing)}")
     columns: dict[str, list[float]] = {h: [] for h in header}
@@ -120,7 +94,7 @@ def load_steps(path: Path) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for name, values in columns.items():
         a = np.asarray(values, dtype=float)
-        if name in _INTEGER_COLUMNS:
+        if name in INTEGER_STEP_COLUMNS:
             if not np.all(np.isfinite(a) & (a == np.round(a))):
                 raise ResultFileError(f"{path}: column {name} must hold integers")
             a = a.astype(int)
@@ -226,3 +200,28 @@ def load_run(out_dir: Path) -> Run:
         trajectory=load_trajectory(out_dir / TRAJECTORY_FILE),
         summary=load_summary(out_dir / SUMMARY_FILE),
     )
+
+
+def load(out_dir: Path | str, *, pandas: bool = False):
+    """A run's result folder read back (a `Run`): steps (column -> array),
+    trajectory (name -> array at the control rate) and summary (summary.json). With
+    pandas=True: (steps DataFrame, trajectory DataFrame with vector columns split into
+    q1..q5 etc., summary dict), when pandas is installed."""
+    run = load_run(Path(out_dir))
+    if not pandas:
+        return run
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError(
+            "rabbit.results.load(..., pandas=True) needs pandas: pip install pandas"
+        ) from None
+    columns = {}
+    for name, arr in run.trajectory.items():
+        a = np.asarray(arr)
+        if a.ndim == 1 and len(a) == len(run.trajectory["t"]):
+            columns[name] = a
+        elif a.ndim == 2 and len(a) == len(run.trajectory["t"]):
+            for j in range(a.shape[1]):
+                columns[f"{name}{j + 1}"] = a[:, j]
+    return pd.DataFrame(run.steps), pd.DataFrame(columns), run.summary

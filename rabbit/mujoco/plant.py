@@ -1,11 +1,11 @@
 """The MuJoCo plant engine: the C core's controller walking the MuJoCo model of the robot.
 
 `run_mujoco(walker, params, n_steps, friction=..., torque_limit=...)` builds the MJCF of a
-model file (rabbit.mjcf: floating base rooted at foot a, point feet on a near-rigid contact,
+model file (rabbit.mujoco.mjcf: floating base rooted at foot a, point feet on a near-rigid contact,
 motors clamped at the torque limit), starts it at the walker's start state and walks it:
 
 * **Control.** Every control tick (dt = 1 ms, the walker's) the measured (q, dq) is read off
-  MuJoCo's joint state with `rabbit.mujoco_check.rabbit_state` (absolute link angles in the
+  MuJoCo's joint state with `rabbit.mujoco.state.rabbit_state` (absolute link angles in the
   current stance leg's coordinates) and handed to `Walker.control`, which runs the fall
   checks on it, the critic and the high level, and returns (u_now, u_next, tau_dist). Over
   the tick's 10 MuJoCo steps (0.1 ms) the motors get u ramped linearly from u_now to
@@ -22,7 +22,7 @@ motors clamped at the torque limit), starts it at the walker's start state and w
   ahead of the stance foot this is the touchdown: t_impact is the time the foot point
   crossed the floor (back-extrapolated from x_k with the foot's velocity, at most one step
   back) and x_pre is x_k moved back to t_impact (q - s dq, dq), in the old stance's
-  coordinates. The strike is over within that one step (rabbit.mjcf's contact,
+  coordinates. The strike is over within that one step (rabbit.mujoco.mjcf's contact,
   tests/test_mujoco.py). `touchdown_at="tick"` (the default) tells the walker at the next
   control tick, as a 1 kHz controller on a robot with foot switches would learn of it:
   the tick's remaining MuJoCo steps run on with the motors' commands as they were, then
@@ -59,8 +59,9 @@ zero within some 10-30 steps (a fall "slip" or "normal_force" at the first tick 
 whereas at a 25 us step (`timestep=2.5e-5`, about 1x real time on one core) all 110 steps
 walk. The rigid engine's numbers are the reference.
 
-The result (`MujocoOutput`) has what `Walker.run` returns (samples, steps, fall,
-interrupted) plus the contact events, per-step contact statistics and timings.
+The result (`MujocoOutput`, rabbit.mujoco.plant_output) has what `Walker.run` returns
+(samples, steps, fall, interrupted) plus the contact events, per-step contact statistics and
+timings.
 """
 
 from __future__ import annotations
@@ -68,16 +69,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from codegen.params import ModelParams
 
-from ._cli import InputError
-from .mjcf import ACTUATOR_GEARS, TIMESTEP
-from .mujoco_check import build, ctrl_from_u, mujoco_state, rabbit_state, swing_foot_offset
-from .walk import Walker, WalkFall, WalkOutput
+from .._cli import InputError
+from ..walk import Walker, WalkFall
+from .mjcf import ACTUATOR_GEARS, TIMESTEP, build, require_mujoco
+from .plant_output import MujocoOutput, StepStats, strike_steps
+from .state import ctrl_from_u, floor_contact, mujoco_state, rabbit_state, world_feet
 
 SLIP_SPEED = 0.02
 """[m/s] the stance foot's horizontal speed above which it slips (a held foot sphere rolls
@@ -93,63 +94,6 @@ CONE_TOLERANCE = 1e-6
 """Relative slack on |F_t| <= mu F_n for MuJoCo's reported contact force."""
 NO_TORQUE_LIMIT = 1e9
 """[N m] the motors' ctrl range when the scenario turns the torque limit off."""
-
-
-class MujocoUnavailableError(RuntimeError):
-    """The `mujoco` package is not installed."""
-
-
-def require_mujoco():
-    """The `mujoco` module, or MujocoUnavailableError naming `pip install mujoco`."""
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise MujocoUnavailableError(
-            f"the MuJoCo plant needs the mujoco package ({exc}): pip install mujoco"
-        ) from None
-    return mujoco
-
-
-@dataclass
-class MujocoOutput(WalkOutput):
-    """`Walker.run`'s output on the MuJoCo plant, plus what the contact did.
-
-    events: the contact events, each {time, step, kind ("slip", "scuff", "lift", ...),
-    detail}; contact: per closed step {step, max_stance_speed [m/s], max_stance_travel [m],
-    max_cone_ratio (MuJoCo's |F_t| / F_n on the stance foot), min_stance_force [N],
-    strike_steps (MuJoCo steps until the new stance foot is below 1 % of its strike speed),
-    slip_ticks}; wall_time [s], simulated_time [s], real_time_factor (simulated / wall),
-    mujoco_steps; settings: the MJCF options and thresholds used."""
-
-    events: list = field(default_factory=list)
-    contact: list = field(default_factory=list)
-    wall_time: float = 0.0
-    simulated_time: float = 0.0
-    real_time_factor: float = 0.0
-    mujoco_steps: int = 0
-    settings: dict = field(default_factory=dict)
-
-
-class _StepStats:
-    def __init__(self, index: int):
-        self.index = index
-        self.max_speed = 0.0
-        self.travel = 0.0
-        self.cone = 0.0
-        self.min_force = math.inf
-        self.strike_steps = 0
-        self.slip_ticks = 0
-
-    def record(self) -> dict:
-        return {
-            "step": self.index,
-            "max_stance_speed": self.max_speed,
-            "max_stance_travel": self.travel,
-            "max_cone_ratio": self.cone,
-            "min_stance_force": self.min_force,
-            "strike_steps": self.strike_steps,
-            "slip_ticks": self.slip_ticks,
-        }
 
 
 def run_mujoco(
@@ -171,7 +115,7 @@ def run_mujoco(
     contact: "strict" (a slip is a fall) or "report" (slips are counted); timestep [s]:
     MuJoCo's step (the walker's dt must be a whole number of them); on_step: called with
     the step records closed so far after each touchdown (progress); mjcf_options: more
-    keywords for rabbit.mjcf.to_mjcf (contact softness). Ctrl-C returns what was walked,
+    keywords for rabbit.mujoco.mjcf.to_mjcf (contact softness). Ctrl-C returns what was walked,
     `interrupted` set. See the module docstring for the measurement, the touchdown and the
     checks.
     """
@@ -209,18 +153,10 @@ def run_mujoco(
     interrupted = False
     t_step_start = float(st["t_step_start"])
     step_index = int(st["step"])
-    stats = _StepStats(step_index)
+    stats = StepStats(step_index)
     foot_hold = None  # stance foot x at the end of the strike window
     mj_steps = 0
     force = np.zeros(6)
-
-    def feet(qpos, qvel, stance):
-        """(stance foot pos, vel, swing foot pos, vel) in world (x, z) from the joint state."""
-        q_a, dq_a = rabbit_state(qpos, qvel, "a")
-        off, doff = swing_foot_offset(q_a, dq_a, params)
-        pa, va = np.asarray(qpos[:2], float), np.asarray(qvel[:2], float)
-        pb, vb = pa + off, va + doff
-        return (pa, va, pb, vb) if stance == "a" else (pb, vb, pa, va)
 
     def event(kind: str, detail: str, t: float) -> None:
         events.append({"time": t, "step": step_index, "kind": kind, "detail": detail})
@@ -230,19 +166,8 @@ def run_mujoco(
         return WalkFall(t, step_index, cause, detail)
 
     def stance_contact() -> tuple[float, float, float]:
-        """MuJoCo's contact force on the stance foot in the last MuJoCo step (computed at
-        that step's start state): normal [N], tangential [N], largest |F_t| / F_n."""
-        fn, ft, ratio = 0.0, 0.0, 0.0
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if geom[stance] not in (c.geom1, c.geom2) or floor not in (c.geom1, c.geom2):
-                continue
-            mujoco.mj_contactForce(m, d, i, force)
-            if force[0] > 0:
-                fn += force[0]
-                ft += math.hypot(force[1], force[2])
-                ratio = max(ratio, math.hypot(force[1], force[2]) / force[0])
-        return fn, ft, ratio
+        """MuJoCo's contact force on the stance foot in the last step (state.floor_contact)."""
+        return floor_contact(m, d, geom[stance], floor, force)
 
     def controller_fall() -> WalkFall:
         """The walker's fall, with MuJoCo's stance contact force of the last step."""
@@ -261,7 +186,7 @@ def run_mujoco(
         nonlocal foot_hold
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             return fallen("diverged", "the MuJoCo state is not finite", t)
-        ps, vs, _, _ = feet(d.qpos, d.qvel, stance)
+        ps, vs, _, _ = world_feet(d.qpos, d.qvel, stance, params)
         low = min(float(d.xpos[b][2]) for b in points)
         hip = d.xpos[points[1]]
         q3 = math.pi / 2 + float(np.sum(d.qpos[2:5]))  # torso's absolute angle
@@ -321,8 +246,8 @@ def run_mujoco(
         stance = new
         step_index += 1
         t_step_start = t_imp
-        stats = _StepStats(step_index)
-        stats.strike_steps = _strike_steps(feet(d.qpos, d.qvel, stance)[1], v_strike)
+        stats = StepStats(step_index)
+        stats.strike_steps = strike_steps(world_feet(d.qpos, d.qvel, stance, params)[1], v_strike)
         foot_hold = None
         return None
 
@@ -378,7 +303,7 @@ def run_mujoco(
                     stance_load_seen[0] = float(d.sensordata[touch[stance]])
                 if d.sensordata[touch[swing]] <= 0.0:
                     continue
-                ps, vs, pw, vw = feet(prev_qpos, prev_qvel, stance)
+                ps, vs, pw, vw = world_feet(prev_qpos, prev_qvel, stance, params)
                 if pw[0] - ps[0] <= 0.0:
                     if tk - t_step_start > LIFTOFF_GRACE:
                         fall = fallen(
@@ -449,49 +374,3 @@ def run_mujoco(
             "lift_height": LIFT_HEIGHT,
         },
     )
-
-
-def _strike_steps(v_now, v_strike) -> int:
-    """0 when the new stance foot is below 1 % of its strike speed when the walker is told
-    of the touchdown, else 1 (the strike is judged over the strike window)."""
-    speed0 = float(np.linalg.norm(v_strike))
-    return 0 if float(np.linalg.norm(v_now)) < 0.01 * max(speed0, 1e-12) else 1
-
-
-def mujoco_notes(run: MujocoOutput) -> list[str]:
-    """Lines for a run's notes: what MuJoCo's contact did (slips, the worst stance foot)."""
-    out = []
-    slips = [e for e in run.events if e["kind"] == "slip"]
-    if slips:
-        out.append(
-            f"MuJoCo plant: the stance foot slipped in {len(slips)} control ticks (first at "
-            f"t = {slips[0]['time']:.3f} s, step {slips[0]['step']}: {slips[0]['detail']})"
-        )
-    if run.contact:
-        speed = max(c["max_stance_speed"] for c in run.contact)
-        travel = max(c["max_stance_travel"] for c in run.contact)
-        out.append(
-            f"MuJoCo plant: {run.real_time_factor:.2f}x real time; stance foot at most "
-            f"{speed * 1e3:.2f} mm/s and {travel * 1e3:.3f} mm from where it settled"
-        )
-    return out
-
-
-def mujoco_provenance(run: MujocoOutput) -> dict:
-    """The MuJoCo run's settings, timings and contact summary (for summary.json)."""
-    import mujoco
-
-    contact = run.contact
-    return {
-        "version": mujoco.__version__,
-        **run.settings,
-        "mujoco_steps": run.mujoco_steps,
-        "wall_time": run.wall_time,
-        "simulated_time": run.simulated_time,
-        "real_time_factor": run.real_time_factor,
-        "events": run.events[:50],
-        "max_stance_speed": max((c["max_stance_speed"] for c in contact), default=None),
-        "max_stance_travel": max((c["max_stance_travel"] for c in contact), default=None),
-        "max_cone_ratio": max((c["max_cone_ratio"] for c in contact), default=None),
-        "slip_ticks": sum(c["slip_ticks"] for c in contact),
-    }

@@ -1,0 +1,143 @@
+"""The nominal gait NLP (CasADi + IPOPT) for one GaitTarget, built once: the hard problem,
+its elastic relaxation and the phase-1 start search, with their solves."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from codegen import vhc, zero_dynamics
+from codegen.params import load_model
+from codegen.quadrature import integration_matrix
+
+from .optimize_constraints import elastic_nlp, gait_rows, phase1_rows
+from .optimize_target import GaitTarget
+
+
+def _ipopt(verbose: bool, max_iter: int, tol: float) -> dict:
+    return {
+        "ipopt.print_level": 5 if verbose else 0,
+        "print_time": False,
+        "ipopt.max_iter": max_iter,
+        "ipopt.tol": tol,
+    }
+
+
+class GaitProblem:
+    """The NLP for one target, built once; solve() can be called from any start.
+
+    Decision variables z: the pre-impact pose q- (on the guard) and the interior Bezier
+    columns beta_2..beta_{M-1}; beta_0, beta_1 follow from the invariance map. The cost is
+    the mean square torque on the orbit (plus `proximity` times |z - z_ref|^2).
+    """
+
+    def __init__(self, target: GaitTarget):
+        self.t = target
+        self.p = load_model(target.model)
+        M = target.M
+        self.nodes = zero_dynamics.node_functions(M, self.p)
+        z = ca.MX.sym("z", 5 + 4 * (M - 2))
+        q_minus = z[:5]
+        interior = ca.reshape(z[5:], 4, M - 2)
+        qs = ca.SX.sym("q", 5)
+        ins = ca.SX.sym("i", 4, M - 2)
+        self.invariant = ca.Function(
+            "inv", [qs, ins], [vhc.invariant_coefficients(qs, ins, self.p)]
+        )
+        beta = self.invariant(q_minus, interior)
+        hzd = zero_dynamics.hzd_quantities(beta, self.nodes, zero_dynamics.SPEED_NODES)
+        prof = zero_dynamics.orbit_profile(beta, self.nodes, target.nodes)
+        rows, self._speed_index = gait_rows(target, self.p, self.nodes, q_minus, beta, hzd, prof)
+        g = rows.expr()
+        N = target.nodes
+        w = integration_matrix(N)[N, :]
+        effort = ca.sum2(ca.DM(w).T * ca.sum1(prof["torque"] ** 2))
+        z_ref = ca.MX.sym("z_ref", z.shape[0])
+        cost = effort / 100.0 + target.proximity * ca.sumsqr(z - z_ref)
+        self.nlp = {"x": z, "p": z_ref, "f": cost, "g": g}
+        self.lbg, self.ubg = rows.lbg, rows.ubg
+        self.groups = rows.groups
+        self.g_fn = ca.Function("g", [z], [g])
+        self.elastic, self.n_slack = elastic_nlp(rows, g, z, z_ref, cost)
+        g1, self.lbg1, self.ubg1 = phase1_rows(target, self.p, q_minus, beta, hzd, prof)
+        self.z0_param = ca.MX.sym("z0", z.shape[0])
+        self.phase1 = {
+            "x": z,
+            "p": self.z0_param,
+            "f": ca.sumsqr(z - self.z0_param),
+            "g": ca.vertcat(*g1),
+        }
+        self.beta_fn = ca.Function("beta", [z], [beta])
+        self.speed_fn = ca.Function("speed", [z], [hzd["speed"]])
+
+    def violations(self, z: np.ndarray, speed: float) -> dict[str, float]:
+        """Largest violation of each constraint group at z (diagnostics)."""
+        gv = np.array(self.g_fn(z)).ravel()
+        lb, ub = (np.array(b, dtype=float) for b in self._bounds(speed))
+        viol = np.maximum(lb - gv, 0) + np.maximum(gv - ub, 0)
+        out: dict[str, float] = {}
+        for name, v in zip(self.groups, viol):
+            out[name] = max(out.get(name, 0.0), float(v))
+        return out
+
+    def find_start(self, z0: np.ndarray, *, verbose: bool = False):
+        """Phase 1: nearest shape to z0 with a periodic orbit and zeta >= ZETA_START."""
+        solver = ca.nlpsol(
+            "start",
+            "ipopt",
+            self.phase1,
+            {"ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.max_iter": 500},
+        )
+        sol = solver(x0=z0, p=z0, lbg=self.lbg1, ubg=self.ubg1)
+        return np.array(sol["x"]).ravel(), solver.stats()
+
+    def solve_elastic(
+        self,
+        z0: np.ndarray,
+        speed: float,
+        rho: float = 100.0,
+        *,
+        max_iter: int = 400,
+        verbose: bool = False,
+        z_ref: np.ndarray | None = None,
+    ):
+        """Minimize effort + rho * (scaled constraint violation); feasible from any start.
+        z_ref: the reference of the proximity term (default z0)."""
+        lbg, ubg = self._bounds(speed)
+        solver = ca.nlpsol(
+            "gait_elastic", "ipopt", self.elastic, _ipopt(verbose, max_iter, tol=1e-8)
+        )
+        x0 = np.concatenate([z0, np.zeros(self.n_slack)])
+        lbx = np.concatenate([-np.inf * np.ones(len(z0)), np.zeros(self.n_slack)])
+        ref = z0 if z_ref is None else z_ref
+        sol = solver(x0=x0, p=np.concatenate([[rho], ref]), lbg=lbg, ubg=ubg, lbx=lbx)
+        x = np.array(sol["x"]).ravel()
+        return x[: len(z0)], float(np.sum(x[len(z0) :])), solver.stats()
+
+    def _bounds(self, speed: float) -> tuple[list, list]:
+        """The constraint bounds with the speed row set to `speed`."""
+        lbg, ubg = list(self.lbg), list(self.ubg)
+        lbg[self._speed_index] = ubg[self._speed_index] = speed
+        return lbg, ubg
+
+    def solve(
+        self,
+        z0: np.ndarray,
+        speed: float,
+        *,
+        max_iter: int = 600,
+        verbose: bool = False,
+        z_ref: np.ndarray | None = None,
+    ):
+        """The hard NLP from z0 (a feasible start, e.g. from solve_elastic); z_ref: the
+        reference of the proximity term (default z0)."""
+        lbg, ubg = self._bounds(speed)
+        solver = ca.nlpsol(
+            "gait",
+            "ipopt",
+            self.nlp,
+            {**_ipopt(verbose, max_iter, tol=1e-9), "ipopt.acceptable_tol": 1e-6},
+        )
+        sol = solver(x0=z0, p=z0 if z_ref is None else z_ref, lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        return np.array(sol["x"]).ravel(), stats

@@ -1,0 +1,102 @@
+"""What a MuJoCo plant run returns and reports: its output, per-step contact statistics,
+the run's notes and its provenance (rabbit.mujoco.plant walks it)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..walk import WalkOutput
+from .mjcf import require_mujoco
+
+
+@dataclass
+class MujocoOutput(WalkOutput):
+    """`Walker.run`'s output on the MuJoCo plant, plus what the contact did.
+
+    events: the contact events, each {time, step, kind ("slip", "scuff", "lift", ...),
+    detail}; contact: per closed step {step, max_stance_speed [m/s], max_stance_travel [m],
+    max_cone_ratio (MuJoCo's |F_t| / F_n on the stance foot), min_stance_force [N],
+    strike_steps (MuJoCo steps until the new stance foot is below 1 % of its strike speed),
+    slip_ticks}; wall_time [s], simulated_time [s], real_time_factor (simulated / wall),
+    mujoco_steps; settings: the MJCF options and thresholds used."""
+
+    events: list = field(default_factory=list)
+    contact: list = field(default_factory=list)
+    wall_time: float = 0.0
+    simulated_time: float = 0.0
+    real_time_factor: float = 0.0
+    mujoco_steps: int = 0
+    settings: dict = field(default_factory=dict)
+
+
+class StepStats:
+    """The contact statistics of one step (MujocoOutput.contact)."""
+
+    def __init__(self, index: int):
+        self.index = index
+        self.max_speed = 0.0
+        self.travel = 0.0
+        self.cone = 0.0
+        self.min_force = math.inf
+        self.strike_steps = 0
+        self.slip_ticks = 0
+
+    def record(self) -> dict:
+        return {
+            "step": self.index,
+            "max_stance_speed": self.max_speed,
+            "max_stance_travel": self.travel,
+            "max_cone_ratio": self.cone,
+            "min_stance_force": self.min_force,
+            "strike_steps": self.strike_steps,
+            "slip_ticks": self.slip_ticks,
+        }
+
+
+def strike_steps(v_now, v_strike) -> int:
+    """0 when the new stance foot is below 1 % of its strike speed when the walker is told
+    of the touchdown, else 1 (the strike is judged over the strike window)."""
+    speed0 = float(np.linalg.norm(v_strike))
+    return 0 if float(np.linalg.norm(v_now)) < 0.01 * max(speed0, 1e-12) else 1
+
+
+def mujoco_notes(run: MujocoOutput) -> list[str]:
+    """Lines for a run's notes: what MuJoCo's contact did (slips, the worst stance foot)."""
+    out = []
+    slips = [e for e in run.events if e["kind"] == "slip"]
+    if slips:
+        out.append(
+            f"MuJoCo plant: the stance foot slipped in {len(slips)} control ticks (first at "
+            f"t = {slips[0]['time']:.3f} s, step {slips[0]['step']}: {slips[0]['detail']})"
+        )
+    if run.contact:
+        speed = max(c["max_stance_speed"] for c in run.contact)
+        travel = max(c["max_stance_travel"] for c in run.contact)
+        out.append(
+            f"MuJoCo plant: {run.real_time_factor:.2f}x real time; stance foot at most "
+            f"{speed * 1e3:.2f} mm/s and {travel * 1e3:.3f} mm from where it settled"
+        )
+    return out
+
+
+def mujoco_provenance(run: MujocoOutput) -> dict:
+    """The MuJoCo run's settings, timings and contact summary (for summary.json)."""
+    mujoco = require_mujoco()
+
+    contact = run.contact
+    return {
+        "version": mujoco.__version__,
+        **run.settings,
+        "mujoco_steps": run.mujoco_steps,
+        "wall_time": run.wall_time,
+        "simulated_time": run.simulated_time,
+        "real_time_factor": run.real_time_factor,
+        "events": run.events[:50],
+        "max_stance_speed": max((c["max_stance_speed"] for c in contact), default=None),
+        "max_stance_travel": max((c["max_stance_travel"] for c in contact), default=None),
+        "max_cone_ratio": max((c["max_cone_ratio"] for c in contact), default=None),
+        "slip_ticks": sum(c["slip_ticks"] for c in contact),
+    }

@@ -1,0 +1,103 @@
+"""Options of the hybrid integrator: the FLBS gains (paper Table 1) and `HybridOptions`
+(tick, RK4 substeps, boundary layer, fall thresholds, torque limit, friction and contact)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+N_SUBSTEPS_MAX = 16
+"""Most RK4 substeps per call of the generated step (codegen.controller.N_SUBSTEPS_MAX)."""
+
+CONTACT_MODES = ("strict", "report")
+"""HybridOptions.contact: a friction-cone violation ends the run, or is only counted."""
+
+
+@dataclass(frozen=True)
+class FLBSGains:
+    """Per-channel FLBS gains, channel i = output q_(i+2); all > 0.
+
+    lambda1 in z2 = dy + lambda1 y; lambda2 in S_L = lambda2 z2 + dz2/dt + z1; lambda3 and k
+    in dS_L/dt = -z2 - lambda3 S_L - k sgn(S_L), so dV_L/dt = -sum(lambda1 z1^2 +
+    lambda2 z2^2 + lambda3 S_L^2 + k S_L sgn(S_L)).
+    """
+
+    k: tuple[float, float, float, float] = (75.0, 75.0, 75.0, 75.0)
+    lambda1: tuple[float, float, float, float] = (90.0, 90.0, 90.0, 150.0)
+    lambda2: tuple[float, float, float, float] = (150.0, 150.0, 300.0, 300.0)
+    lambda3: tuple[float, float, float, float] = (75.0, 75.0, 75.0, 150.0)
+
+    def as_vector(self) -> np.ndarray:
+        """gains[16] = (k, lambda1, lambda2, lambda3), the layout of the generated C."""
+        v = np.concatenate([np.asarray(g, dtype=float) for g in self.as_tuple()])
+        if v.shape != (16,):
+            raise ValueError(f"FLBS gains need 4 values per gain, got {self}")
+        return v
+
+    def as_tuple(self) -> tuple:
+        return (self.k, self.lambda1, self.lambda2, self.lambda3)
+
+    def scaled(self, factor: float) -> FLBSGains:
+        """All gains times factor (e.g. for robustness studies)."""
+        return FLBSGains(*(tuple(factor * v for v in g) for g in self.as_tuple()))
+
+
+PAPER_GAINS = FLBSGains()
+"""Paper Table 1."""
+
+
+@dataclass(frozen=True)
+class HybridOptions:
+    """Options of the hybrid integrator (SI units).
+
+    dt: control tick [s]; substeps: RK4 substeps per tick (1..16); eps: boundary layer of
+    tanh(S_L / eps) (eps <= 0: sign(S_L); default 0.1: sign() chatters in fixed-step RK4);
+    reinit_u_at_impact: u+ = u_io(x+) (default) or keep u; event_tol: impact time [s];
+    torque_limit [N m]: plant torques saturate at +-torque_limit (None or <= 0: off, as in
+    the paper; the controller does not know it); fall thresholds: hip_min [m],
+    theta_dot_min [rad/s], normal_force_min [N],
+    max_step_time [s], scuff_depth [m] (swing foot below the ground behind the stance foot;
+    1 cm: the paper's +100 N m disturbance pushes the foot that just lifted off 1.6 mm into
+    the ground on the paper gait, a scrape rather than a fall; see StepRecord.min_foot_y);
+    record_trajectory: keep the samples at the control rate;
+    friction: Coulomb coefficient mu of the ground (None: the friction cone is not checked);
+    contact: "strict" (a cone violation is a Fall with cause "slip") or "report" (counted in
+    StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on).
+    """
+
+    dt: float = 1e-3
+    substeps: int = 1
+    eps: float = 0.1
+    gains: FLBSGains = PAPER_GAINS
+    reinit_u_at_impact: bool = True
+    event_tol: float = 1e-9
+    hip_min: float = 0.45
+    theta_dot_min: float = 0.0
+    normal_force_min: float = 0.0
+    max_step_time: float = 2.0
+    scuff_depth: float = 0.01
+    torque_limit: float | None = None
+    record_trajectory: bool = True
+    raise_on_fall: bool = False
+    friction: float | None = None
+    contact: str = "strict"
+
+    def __post_init__(self) -> None:
+        if not (self.dt > 0 and math.isfinite(self.dt)):
+            raise ValueError(f"HybridOptions.dt must be > 0, got {self.dt}")
+        if not (1 <= int(self.substeps) <= N_SUBSTEPS_MAX) or int(self.substeps) != self.substeps:
+            raise ValueError(
+                f"HybridOptions.substeps must be an integer in 1..{N_SUBSTEPS_MAX}, "
+                f"got {self.substeps}"
+            )
+        if not self.event_tol > 0:
+            raise ValueError(f"HybridOptions.event_tol must be > 0, got {self.event_tol}")
+        if self.friction is not None and not (self.friction > 0 and math.isfinite(self.friction)):
+            raise ValueError(f"HybridOptions.friction must be > 0 or None, got {self.friction}")
+        if self.contact not in CONTACT_MODES:
+            raise ValueError(
+                f"HybridOptions.contact must be one of {', '.join(CONTACT_MODES)}, "
+                f"got {self.contact!r}"
+            )

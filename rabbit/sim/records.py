@@ -1,0 +1,180 @@
+"""What a hybrid run returns: step records, the trajectory, a fall, the state to continue
+from (`HybridResult`), built from the C core's output (`result_of`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..walk import FALL_NAMES, WalkOutput
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One single-support phase. step_length = swing-foot x at impact; speed = length / time.
+
+    peak_abs_u [N m] (the controller's u), peak_abs_torque [N m] (the torque the plant
+    applied: u clipped to +-torque_limit, = peak_abs_u without a limit), min_normal_force [N],
+    max_friction_ratio |F_x / F_y| and min_foot_y (lowest swing-foot height [m]: ~0 from the
+    end points, < 0 where the foot went into the ground) are taken over the control-rate
+    samples of the step and the states just after and before its impacts.
+    complete: the step began at an impact (or at a run start declared as one).
+    slip_ticks: samples of the step (the same samples) whose stance reaction left the
+    friction cone (HybridOptions.friction; 0 when not checked); impact_slip: the impulse of
+    the impact ending the step left the cone (P_y <= 0 or |P_x| / P_y > mu). In contact =
+    "strict" mode the first violation ends the run: slip_ticks stays 0, and the step whose
+    impact slipped is the last record, with impact_slip True.
+    """
+
+    index: int
+    t_start: float
+    t_impact: float
+    step_length: float
+    step_time: float
+    average_speed: float
+    peak_abs_u: float
+    min_normal_force: float
+    max_friction_ratio: float
+    min_foot_y: float
+    impulse: np.ndarray  # (x, y) [N s] on the new stance foot
+    impulse_friction_ratio: float
+    liftoff_vy: float  # old stance foot after impact [m/s]; >= 0 to lift off
+    complete: bool
+    slip_ticks: int = 0
+    impact_slip: bool = False
+    peak_abs_torque: float = math.nan
+
+
+@dataclass(frozen=True)
+class Fall:
+    """Why and when a run stopped early."""
+
+    time: float
+    step: int
+    cause: str  # one of FALL_CAUSES
+    detail: str
+
+    def __str__(self) -> str:
+        return f"fall at t = {self.time:.4f} s in step {self.step}: {self.cause} ({self.detail})"
+
+
+FALL_CAUSES = FALL_NAMES[1:]
+"""The causes a Fall can have (the C core's RABBIT_WALK_FALL_*, "none" left out)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during HybridSimulator.run: `result` is what was computed up to it."""
+
+    def __init__(self, result: HybridResult):
+        super().__init__("interrupted")
+        self.result = result
+
+
+class FallError(RuntimeError):
+    """Raised instead of returning when HybridOptions.raise_on_fall is set."""
+
+    def __init__(self, fall: Fall):
+        super().__init__(str(fall))
+        self.fall = fall
+
+
+@dataclass
+class Trajectory:
+    """Samples at the control rate: t [s], x = (q, dq, u) (n x 14), step index, y, dy, S_L, V_L."""
+
+    t: np.ndarray
+    x: np.ndarray
+    step: np.ndarray
+    y: np.ndarray
+    dy: np.ndarray
+    S_L: np.ndarray
+    V_L: np.ndarray
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.x[:, 0:5]
+
+    @property
+    def dq(self) -> np.ndarray:
+        return self.x[:, 5:10]
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.x[:, 10:14]
+
+
+@dataclass
+class HybridState:
+    """Where a run is: continue with `HybridSimulator.run(state=...)`."""
+
+    t: float
+    x: np.ndarray
+    beta: np.ndarray
+    dbeta: np.ndarray
+    step: int
+    t_step_start: float
+    step_complete: bool = True
+
+
+@dataclass
+class HybridResult:
+    steps: list[StepRecord]
+    trajectory: Trajectory | None
+    fall: Fall | None
+    final: HybridState
+    n_ticks: int = 0
+
+    def average_speeds(self) -> np.ndarray:
+        return np.array([s.average_speed for s in self.steps])
+
+    def raise_if_fell(self) -> None:
+        if self.fall is not None:
+            raise FallError(self.fall)
+
+
+def result_of(out: WalkOutput, st: dict, recorded: bool) -> HybridResult:
+    """A HybridResult from the C core's samples, step records and final state."""
+    steps = [
+        StepRecord(
+            index=int(r["index"]),
+            t_start=float(r["t_start"]),
+            t_impact=float(r["t_impact"]),
+            step_length=float(r["step_length"]),
+            step_time=float(r["step_time"]),
+            average_speed=float(r["average_speed"]),
+            peak_abs_u=float(r["peak_abs_u"]),
+            min_normal_force=float(r["min_normal_force"]),
+            max_friction_ratio=float(r["max_friction_ratio"]),
+            min_foot_y=float(r["min_foot_y"]),
+            impulse=np.array(r["impulse"]),
+            impulse_friction_ratio=float(r["impulse_friction_ratio"]),
+            liftoff_vy=float(r["liftoff_vy"]),
+            complete=bool(r["complete"]),
+            slip_ticks=int(r["slip_ticks"]),
+            impact_slip=bool(r["impact_slip"]),
+            peak_abs_torque=float(r["peak_abs_torque"]),
+        )
+        for r in out.steps
+    ]
+    s = out.samples
+    trajectory = (
+        Trajectory(
+            np.array(s["t"]),
+            np.array(s["x"]).reshape(-1, 14),
+            np.array(s["step"]).astype(int),
+            np.array(s["y"]).reshape(-1, 4),
+            np.array(s["dy"]).reshape(-1, 4),
+            np.array(s["S_L"]).reshape(-1, 4),
+            np.array(s["V_L"]),
+        )
+        if recorded
+        else None
+    )
+    f = out.fall
+    fall = None if f is None else Fall(f.time, f.step, f.cause, f.detail)
+    final = HybridState(
+        st["t"], st["x"], st["beta"], st["dbeta"], st["step"], st["t_step_start"], st["complete"]
+    )
+    return HybridResult(steps, trajectory, fall, final, st["ticks"])
