@@ -22,8 +22,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from . import run_record, walk_config
 from ._cli import InputError, Parser, one_line, out_dir
 from ._cli import run as run_cli
@@ -55,17 +53,8 @@ from .scenario import (
     run_warnings,
     with_engine,
 )
+from .sim.progress import RunWatch
 from .walk import HL_EXTERNAL, Core, Hook, Walker
-
-
-def _progress(i: int, n: int, v: float, v_des: float, tty: bool, width: int = 30) -> str | None:
-    """The progress line after step i (a redrawn bar on a terminal, every 10 steps otherwise)."""
-    text = f"step {i:4d}/{n}  v = {v:6.3f} m/s  demand = {v_des:6.3f} m/s"
-    if tty:
-        done = int(width * i / max(n, 1))
-        return f"\r[{'#' * done}{'.' * (width - done)}] {text}"
-    return f"rabbit: {text}\n" if i % 10 == 0 or i == n else None
-
 
 START_GAP = 0.05
 """A demand this far (relative) from the start gait's speed at step 0 gets a note."""
@@ -201,7 +190,7 @@ def simulate(
         )
     provenance = run_record.provenance(sc, g, gait or sc.gait, command)
     tty = sys.stderr.isatty()
-    watch = _Watch(sc, reachable, n_steps, progress, tty, warn)
+    watch = RunWatch(sc, reachable, n_steps, progress, tty, warn)
     start = time.perf_counter()
     if sc.plant.engine == "mujoco":
         from .mujoco.mjcf import TIMESTEP
@@ -274,43 +263,6 @@ def simulate(
 def _write_partial(res: RunResults, out: Path, extra: dict) -> Path:
     tmp, _ = staged_files(res, out, extra)
     return commit_partial(tmp, out)
-
-
-class _Watch:
-    """Per closed step (the C core returns after each): the progress line and the warning
-    when a demand is outside the reachable range (once per demand segment)."""
-
-    def __init__(self, sc: Scenario, reachable: dict, n_steps: int, progress, tty, warn):
-        self.sc, self.reachable, self.n_steps = sc, reachable, n_steps
-        self.progress, self.tty, self.warn = progress, tty, warn
-        self.seen = 0
-        self.warned: set = set()
-
-    def __call__(self, steps: np.ndarray) -> None:
-        for r in steps[self.seen :]:
-            if r["out_of_range"] == 1.0:
-                self._saturation(int(r["index"]), float(r["v_desired"]))
-        self.seen = len(steps)
-        if self.progress:
-            i = len(steps)
-            demand = self.sc.demand.of_step(i)
-            line = _progress(i, self.n_steps, float(steps[-1]["average_speed"]), demand, self.tty)
-            if line:
-                print(line, end="", file=sys.stderr, flush=True)
-
-    def _saturation(self, step: int, v_des: float) -> None:
-        r = self.reachable
-        top = v_des > r["speed_max"]
-        key = round(v_des, 3) if self.sc.demand.kind == "steps" else top
-        if key in self.warned:
-            return
-        self.warned.add(key)
-        border = r["speed_max"] if top else r["speed_min"]
-        self.warn(
-            f"\nstep {step}: demand {v_des:.3f} m/s is outside the valid region reachable "
-            f"with {'+'.join(self.sc.knobs)} ({r['speed_min']:.3f}-{r['speed_max']:.3f} m/s): "
-            f"saturated at the {'top' if top else 'bottom'} border, F = {border:.4f} m/s"
-        )
 
 
 def _export(cfg, sc: Scenario, g, n_steps: int, path) -> None:

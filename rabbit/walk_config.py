@@ -27,7 +27,7 @@ from .walk import (
 )
 
 if TYPE_CHECKING:
-    from .hybrid import HybridOptions
+    from .sim.options import HybridOptions
 
 REFERENCE_TAU = 0.1
 """Time constant [s] with which the limited reference returns to the shaped demand."""
@@ -40,7 +40,7 @@ back, so a smooth demand (a sine) is not delayed by the shaping meant for steps.
 
 def hybrid_options(sc: Scenario) -> HybridOptions:
     """The low level and plant of a scenario as HybridOptions (the one place that maps them)."""
-    from .hybrid import FLBSGains, HybridOptions
+    from .sim.options import FLBSGains, HybridOptions
 
     ll = sc.low_level
     return HybridOptions(

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .._cli import InputError, Parser, out_dir, out_file
 from .._cli import run as run_cli
-from . import GAITS_DIR, Gait, gait_path, read_gait_file
+from .single import GAITS_DIR, Gait, gait_path, read_gait_file
 
 
 def _report_family(family, args) -> int:

@@ -15,7 +15,7 @@ import numpy as np
 
 from codegen.constants import REASONS
 
-from . import Gait, Limits
+from .single import Gait, Limits
 
 REASON_NAMES = [name for name, _ in REASONS]
 

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .._library import Library, load_library
-from . import Gait, Limits
+from .single import Gait, Limits
 
 FAMILY_KNOBS = ("pace", "torso", "step_length")
 

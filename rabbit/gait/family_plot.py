@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import Limits
 from .family import GaitFamily
+from .single import Limits
 
 
 def plot_family(family: GaitFamily, path: Path, n_per_segment: int = 16) -> Path:
