@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= out
 
-.PHONY: setup generate test lint format demo gaits bench clean
+.PHONY: setup generate test lint format demo gaits bench docs clean
 
 setup: $(STAMP)
 
@@ -40,6 +40,23 @@ demo: setup
 
 bench: setup
 	$(BIN)/python -m bench
+
+# API reference (pdoc) of the Python packages: docs/api/index.html.
+DOCS_STAMP := $(VENV)/.docs-stamp
+
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	touch $(DOCS_STAMP)
+
+# rabbit's __all__ lists its API names, not its subpackages, so pdoc is given each public
+# submodule of rabbit explicitly (codegen has no __all__: pdoc walks it by itself).
+DOCS_MODULES = rabbit $(subst /,.,$(sort $(patsubst %/__init__.py,%,$(wildcard rabbit/[a-z]*/__init__.py)) \
+	$(patsubst %.py,%,$(wildcard rabbit/[a-z]*.py)))) codegen
+
+docs: $(DOCS_STAMP)
+	rm -rf docs/api
+	$(BIN)/python -m pdoc -o docs/api $(DOCS_MODULES)
+	@echo "API reference: docs/api/index.html"
 
 clean:
 	rm -rf $(VENV) build .pytest_cache .ruff_cache

@@ -36,7 +36,7 @@ import casadi as ca
 
 from . import dynamics, kinematics, vhc
 from .emit import CModule
-from .gait_functions import DEGREES, beta_doc
+from .gait_functions import BETA_LAYOUT_REF, DEGREES, beta_doc
 from .model_functions import DQ_DOC, Q_DOC
 from .params import ModelParams
 
@@ -64,8 +64,8 @@ OPTS_DOC = (
 
 def dbeta_doc(M: int) -> str:
     return (
-        f"d(beta)/dt, 4x{M + 1}, layout of beta [rad/s]; beta(t) = beta + dbeta t "
-        "(second derivative assumed zero)"
+        f"d(beta)/dt of the degree-{M} gait vector [rad/s] ({BETA_LAYOUT_REF}); "
+        "beta(t) = beta + dbeta t (second derivative assumed zero)"
     )
 
 

@@ -22,11 +22,76 @@ FAMILY_DEGREES = (5,)
 is M = 5; each degree adds about 12k operations to rabbit_gait.c."""
 
 
+BETA_LAYOUT_TITLE = "Gait vector beta"
+BETA_LAYOUT_REF = f'layout: rabbit.h, "{BETA_LAYOUT_TITLE}"'
+"""Where the per-function docs point for the layout of beta (defined once, in rabbit.h)."""
+
+
 def beta_doc(M: int) -> str:
-    return (
-        f"Bezier coefficients, 4x{M + 1}: row i = output q_(i+2), column k = beta_k "
-        f"(flat index 4k + i); impact invariant (theta+ = beta[3,{M}], theta- = beta[3,0])"
-    )
+    """Doc of a beta port of degree M: the layout itself is in rabbit.h (beta_layout_doc)."""
+    return f"the gait vector of degree {M} [rad] ({BETA_LAYOUT_REF})"
+
+
+def columns_doc(first: int, last: int) -> str:
+    """beta_2 or beta_2..beta_4: a range of coefficient columns, never beta_k..beta_k."""
+    if first == last:
+        return f"column beta_{first}"
+    return f"columns beta_{first}..beta_{last}"
+
+
+def interior_doc(M: int) -> str:
+    """The free interior columns beta_2..beta_{M-1} of a degree-M gait."""
+    return f"interior {columns_doc(2, M - 1)}"
+
+
+def _flat_range(first_column: int, last_column: int) -> str:
+    return f"beta[{4 * first_column}..{4 * last_column + 3}]"
+
+
+def beta_layout_doc(degrees) -> list[str]:
+    """The block comment of rabbit.h that defines beta, once, for the generated degrees."""
+    lines = [
+        f"/* {BETA_LAYOUT_TITLE}",
+        " *",
+        " * Every port named beta, beta_nom or beta_next of rabbit_gait_m<M>_* and",
+        " * rabbit_control_m<M>_* (and the beta arrays of rabbit_walk.h) is the gait vector of a",
+        " * gait of Bezier degree M: the coefficients of the virtual holonomic constraints",
+        " * (docs/gaits.md), a 4 x (M+1) matrix stored column-major in RABBIT_N_BETA(M) =",
+        " * 4 (M+1) doubles, nothing before or after them:",
+        " *",
+        " *   beta[4k + i] = coefficient k (k = 0..M, column beta_k) of output i (i = 0..3) [rad]",
+        " *   output i = 0: q2 (stance femur), 1: q3 (torso), 2: q4 (swing femur),",
+        " *              3: q5 (swing tibia), absolute link angles as in CONVENTIONS;",
+        " *   h_d(theta) = sum_k beta_k C(M, k) sigma^k (1 - sigma)^(M - k), sigma as in",
+        " *   CONVENTIONS, and the outputs y = (q2, q3, q4, q5) - h_d(theta).",
+        " *",
+        " * Impact invariance fixes the end columns from the pre-impact pose q- = (q1-..q5-):",
+        " * beta_M = (q2-, q3-, q4-, q5-), beta_0 = (q4-, q3-, q2-, q1-) (the relabeled pose),",
+        " * and beta_1 follows from the impact map. So the phase limits are entries of beta:",
+        " *   theta+ = beta[4M + 3] (= q5-, output q5 at the end of a step),",
+        " *   theta- = beta[3]      (= q1-, output q5 at the start of a step),",
+        " * and the free data of a gait are q- and the interior columns beta_2..beta_(M-1)",
+        " * (rabbit_gait_m<M>_invariant). dbeta = d(beta)/dt has the same layout, in [rad/s].",
+        " *",
+        " * For the degrees generated here:",
+    ]
+    for M in degrees:
+        n = 4 * (M + 1)
+        lines += [
+            f" *   M = {M}: {n} doubles (4x{M + 1}), beta_k = beta[4k..4k+3] for k = 0..{M};",
+            f" *          theta+ = beta[{4 * M + 3}], theta- = beta[3];",
+            " *          beta_0 = beta[0..3], beta_1 = beta[4..7],",
+            f" *          interior {columns_doc(2, M - 1)} = {_flat_range(2, M - 1)},"
+            f" beta_{M} = {_flat_range(M, M)}.",
+        ]
+    lines += [
+        " * An array sized for RABBIT_M_MAX (RABBIT_WALK_NB_MAX in rabbit_walk.h) holds a gait",
+        " * of lower degree in its first RABBIT_N_BETA(M) entries.",
+        " * `python -m rabbit.gait export --gait NAME` prints a committed gait as text: M, then",
+        " * the 4 rows of beta (row by row, i.e. output by output, not in memory order).",
+        " */",
+    ]
+    return lines
 
 
 def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
@@ -59,7 +124,7 @@ def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
         "Impact-invariance map (corrected eq. 18-19): free data -> beta.",
         [
             "pre-impact pose on the guard [rad]",
-            f"interior columns beta_2..beta_{M - 1} (4x{M - 2}) [rad]",
+            f"{interior_doc(M)} (4x{M - 2}) [rad]",
         ],
         [bdoc],
     )
@@ -108,7 +173,7 @@ def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
         f"Speed map F(beta) and its Jacobian by reverse-mode AD ({SPEED_GAUSS_NODES}-node "
         "mapped Gauss-Legendre quadrature).",
         [bdoc],
-        ["F(beta) [m/s]", f"dF/dbeta (1x{4 * (M + 1)}, flat column-major beta) [m/s/rad]"],
+        ["F(beta) [m/s]", f"dF/dbeta (1x{4 * (M + 1)}, entries in the order of beta) [m/s/rad]"],
     )
 
     # dbeta/dbeta_c (4(M+1) x 2), one forward direction at a time: both directions (and both
@@ -181,7 +246,7 @@ def add_family_functions(mod: CModule, M: int, p: ModelParams) -> None:
     n = characterization.chart_size(M)
     chart_doc = (
         f"family chart ({n}): step length [m], hip share of the step [-], hip height [m], "
-        f"torso angle at impact [rad], interior columns beta_2..beta_{M - 1} column-major [rad]"
+        f"torso angle at impact [rad], {interior_doc(M)} in the order of beta [rad]"
     )
     chart = ca.SX.sym("chart", n)
     rate = ca.SX.sym("chart_rate", n)
@@ -207,8 +272,8 @@ def add_family_functions(mod: CModule, M: int, p: ModelParams) -> None:
             (
                 "jac",
                 jac,
-                f"dbeta/d(pace, torso offset, step offset) ({4 * (M + 1)}x3, rows = flat "
-                "column-major beta)",
+                f"dbeta/d(pace, torso offset, step offset) ({4 * (M + 1)}x3, rows in the "
+                "order of beta)",
             ),
         ],
     )

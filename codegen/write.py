@@ -13,7 +13,7 @@ import casadi as ca
 from .constants import REASONS, WARNING_BITS
 from .controller import N_GAINS, N_OPTS, N_STATE, N_SUBSTEPS_MAX
 from .emit import CModule
-from .gait_functions import FAMILY_DEGREES
+from .gait_functions import FAMILY_DEGREES, beta_layout_doc
 from .params import ModelParams, codegen_sources_hash
 from .sources import CORE_DIR, CORE_FILES
 
@@ -147,12 +147,10 @@ _API_DOC = """\
  * DATA LAYOUTS
  *   x [14]    closed-loop state (q1..q5, dq1..dq5, u1..u4): the torque u is a state of
  *             the dynamic FLBS controller (docs/control.md).
- *   beta      Bezier coefficients of a gait of degree M (M = {degrees}): 4 x (M+1),
- *             column-major, beta[4k + i] = coefficient k of output i, outputs q2..q5
- *             (i = 0..3). theta+ = beta[4M + 3], theta- = beta[3]. A gait from
+ *   beta      the gait vector of a gait of degree M (M = {degrees}): RABBIT_N_BETA(M)
+ *             doubles, layout in "Gait vector beta" below. A gait from
  *             rabbit_gait_m<M>_invariant / _characterize / _speed_char is exactly impact
- *             invariant. `python -m rabbit.gait export --gait NAME` prints a committed
- *             gait as text: M, then the 4 rows of beta (row by row).
+ *             invariant.
  *   dbeta     d(beta)/dt, layout of beta [rad/s]; beta(t) = beta + dbeta t inside a call.
  *             Zero for a constant gait.
  *   gains[16] per-channel FLBS gains, gains[4j + i] = gain j of channel i (output q_(i+2)),
@@ -217,6 +215,7 @@ def _umbrella_header(modules: list[CModule], p: ModelParams, codegen_hash: str) 
     lines = ["/*" + stamp[0][1:], *(" " + line for line in stamp[1:])]
     lines += [" *", _API_DOC.format(degrees=" or ".join(map(str, degrees))), " */"]
     lines += [f"#ifndef {guard}", f"#define {guard}", ""]
+    lines += [*beta_layout_doc(degrees), ""]
     lines += [f'#include "{mod.name}.h"' for mod in modules]
     lines += ["", "/* Provenance of this code (compare with generated/manifest.json). */"]
     lines += [
@@ -231,7 +230,7 @@ def _umbrella_header(modules: list[CModule], p: ModelParams, codegen_hash: str) 
         f"#define RABBIT_NX {N_STATE} /* closed-loop state x = (q, dq, u) */",
         f"#define RABBIT_N_GAINS {N_GAINS} /* gains[4j + i]: k, lambda1, lambda2, lambda3 */",
         f"#define RABBIT_N_OPTS {N_OPTS} /* opts = (eps, u_max) */",
-        "#define RABBIT_N_BETA(M) (4 * ((M) + 1)) /* doubles in beta of degree M */",
+        "#define RABBIT_N_BETA(M) (4 * ((M) + 1)) /* doubles in beta of degree M (above) */",
         f"#define RABBIT_N_SUBSTEPS_MAX {N_SUBSTEPS_MAX} /* most RK4 substeps per step call */",
         "",
         "/* Bezier degrees M with generated rabbit_gait_m<M>_* and rabbit_control_m<M>_*. */",
