@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 generate: setup
-	$(BIN)/python -m codegen
+	$(BIN)/python -m rabbit_codegen
 
 test: setup
 	$(BIN)/python -m pytest
@@ -49,9 +49,9 @@ $(DOCS_STAMP): $(STAMP)
 	touch $(DOCS_STAMP)
 
 # rabbit's __all__ lists its API names, not its subpackages, so pdoc is given each public
-# submodule of rabbit explicitly (codegen has no __all__: pdoc walks it by itself).
+# submodule of rabbit explicitly (rabbit_codegen has no __all__: pdoc walks it by itself).
 DOCS_MODULES = rabbit $(subst /,.,$(sort $(patsubst %/__init__.py,%,$(wildcard rabbit/[a-z]*/__init__.py)) \
-	$(patsubst %.py,%,$(wildcard rabbit/[a-z]*.py)))) codegen
+	$(patsubst %.py,%,$(wildcard rabbit/[a-z]*.py)))) rabbit_codegen
 
 docs: $(DOCS_STAMP)
 	rm -rf docs/api

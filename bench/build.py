@@ -34,7 +34,7 @@ def run(ctx) -> list[Row]:
     for r in range(repeats):
         target = out / str(r)
         gen_times.append(
-            _run([sys.executable, "-m", "codegen", "--out", str(target)], cwd=REPO_ROOT)
+            _run([sys.executable, "-m", "rabbit_codegen", "--out", str(target)], cwd=REPO_ROOT)
         )
         for f in GENERATED.iterdir():
             if f.is_file() and not filecmp.cmp(f, target / f.name, shallow=False):
@@ -42,7 +42,7 @@ def run(ctx) -> list[Row]:
     rows.append(
         stats_row(
             SECTION,
-            "generation: python -m codegen --out TMPDIR (all modules)",
+            "generation: python -m rabbit_codegen --out TMPDIR (all modules)",
             gen_times,
             note="output byte-identical to generated/"
             if identical

@@ -51,7 +51,7 @@ class Context:
                 f"rabbit loaded the {library.backend!r} backend, not the compiled C"
             )
         path = build_library(library.generated_dir, _paths.cache_dir(), compiler, verbose=False)
-        from codegen.generate import build_modules
+        from rabbit_codegen.generate import build_modules
 
         modules, _ = build_modules("rabbit")
         functions = {e.name: e.function for mod in modules for e in mod.functions}

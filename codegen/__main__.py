@@ -1,4 +1,4 @@
-"""python -m codegen [--model NAME|FILE] [--out DIR]: regenerate the C code."""
+"""python -m rabbit_codegen [--model NAME|FILE] [--out DIR]: regenerate the C code."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from .params import ModelFileError
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m codegen", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m rabbit_codegen", description=__doc__)
     parser.add_argument("--model", default="rabbit", help="built-in model name or .toml path")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
     parser.add_argument("--debug", action="store_true", help="tracebacks for errors")

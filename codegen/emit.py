@@ -1,6 +1,6 @@
 """C emitter: one context collects CasADi functions for one C file and prints it as text.
 
-The printer returns strings (source, header, manifest entries); `codegen.write` does the
+The printer returns strings (source, header, manifest entries); `rabbit_codegen.write` does the
 disk I/O. Every function is checked at generation for free symbols, stamped with its
 operation count, and documented (array layouts, units) in the header.
 """

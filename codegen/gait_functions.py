@@ -98,10 +98,10 @@ def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
     """One degree's functions. Code that several of them need is one CasADi Function called
     from the others' (MX) expression graphs, so it appears once in rabbit_gait.c:
 
-    * the model's impact map (codegen.model_calls, shared by both degrees): invariance map,
+    * the model's impact map (rabbit_codegen.model_calls, shared by both degrees): invariance map,
       characterization map and the impact margins call it; dbeta/dbeta_c of speed_char is
       the forward derivative of the same call (one copy for both degrees);
-    * the speed map (codegen.zero_dynamics.speed_core: F, dF/dbeta by reverse-mode AD and the
+    * the speed map (rabbit_codegen.zero_dynamics.speed_core: F, dF/dbeta by reverse-mode AD and the
       fixed point): rabbit_gait_m<M>_speed and _hzd return its outputs, and _speed_char calls
       it at beta(beta_c) and applies the chain rule dF/dbeta_c = dF/dbeta . dbeta/dbeta_c
       (no second derivative of the HZD).
@@ -215,7 +215,7 @@ def add_gait_functions(mod: CModule, M: int, p: ModelParams) -> None:
         [bdoc, LIMIT_DOCS],
         [
             f"{len(MARGIN_NAMES)} margins: " + ", ".join(MARGIN_NAMES),
-            "violation bitmask (bit k = reason k of codegen.zero_dynamics.REASONS; "
+            "violation bitmask (bit k = reason k of rabbit_codegen.zero_dynamics.REASONS; "
             "bit 9 torque is a warning); valid iff (violations & 511) == 0",
         ],
     )

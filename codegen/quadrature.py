@@ -13,7 +13,7 @@ Two rules, both spectrally accurate for the smooth integrands of the zero dynami
   degree-d Taylor truncation of arcsin, normalized so that g(+-1) = +-1. The rule is
   sigma_j = (g(x_j) + 1)/2, w_j = w_GL_j g'(x_j)/2, and its cumulative matrix is the Legendre
   spectral integration matrix of the mapped integrand f(g(x)) g'(x). The speed map F(beta) uses
-  it (codegen.zero_dynamics.SPEED_GAUSS_NODES).
+  it (rabbit_codegen.zero_dynamics.SPEED_GAUSS_NODES).
 
 Why the mapped rule for F. The step time T = int I / sqrt(2 zeta) dtheta is the hard integral:
 zeta = xi2^2 / 2 dips in mid-step (to 0.1-0.4 of zeta+ on the committed gaits), so

@@ -9,7 +9,7 @@ dxi2/dt = kappa2(theta) = -1^T G(Phi(theta)), so with zeta = xi2^2 / 2:
     T_I = int_{theta+}^{theta-} I(theta) / xi2(theta) dtheta,   F(beta) = step length / T_I
 
 The speed map (speed_core: F, dF/dbeta and the fixed point, behind rabbit_gait_m<M>_speed,
-_hzd and _speed_char) uses the sausage-mapped Gauss-Legendre rule of codegen.quadrature on
+_hzd and _speed_char) uses the sausage-mapped Gauss-Legendre rule of rabbit_codegen.quadrature on
 SPEED_GAUSS_NODES nodes (see that module for the accuracy/cost measurements), in a form built
 for cost: on the manifold 1^T D(q) v = sum_l v_l (d_l + sum_{k != l} c_kl cos(q_k - q_l)) and
 -1^T G(q) = -sum_k g_k cos(q_k) with constants (c, d, g) read off the model (chain_constants,
@@ -138,7 +138,8 @@ def chain_constants(p: ModelParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         1^T D(q) v = sum_l v_l (d_l + sum_{k != l} c_kl cos(q_k - q_l)),
         -1^T G(q) = -sum_k g_k cos(q_k).
 
-    Every link COM is r_i = sum_k a_ik e(q_k), e(a) = (-cos a, sin a) (codegen.kinematics), so
+    Every link COM is r_i = sum_k a_ik e(q_k), e(a) = (-cos a, sin a)
+    (rabbit_codegen.kinematics), so
     D_kl = c_kl cos(q_k - q_l) (+ I_k on the diagonal, + the reflected rotor inertia, whose
     columns sum to zero) with c = A^T diag(m) A, and G_k = g_0 (m^T A)_k cos(q_k). A is read
     off the kinematics (d r_i,y / d q_k at q = 0); the identities are checked against the
@@ -195,7 +196,7 @@ def _xi_plus_function(p: ModelParams) -> ca.Function:
     """(q-, dq-) -> 1^T D(q+) dq+: the angular momentum about the new stance foot after impact.
 
     The impulse acts on the swing foot only, so the first five rows of the impact equations
-    (codegen.impact: D_e dq_e+ - E^T F = D_e dq_e-, E = [0 I_2]) conserve the momenta of the
+    (rabbit_codegen.impact: D_e dq_e+ - E^T F = D_e dq_e-, E = [0 I_2]) conserve the momenta of the
     five angles about the swing foot: 1^T D(q+) dq+ = 1^T D_e[:5, :] (dq-, J_sw dq-) (the
     relabeling maps the robot pinned at the swing foot onto the model, and 1^T R = 1^T).
     """

@@ -24,7 +24,7 @@ EXIT_INTERRUPT = 130
 
 
 def _input_errors() -> tuple[type[BaseException], ...]:
-    from codegen.params import ModelFileError
+    from rabbit_codegen.params import ModelFileError
 
     from ._library import StaleGeneratedCodeError
     from ._native import BuildError

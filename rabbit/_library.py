@@ -16,7 +16,7 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from codegen.params import ModelParams, codegen_sources_hash, load_model
+from rabbit_codegen.params import ModelParams, codegen_sources_hash, load_model
 
 from . import _paths
 from ._binding import CasadiFunction, NativeFunction
@@ -66,7 +66,7 @@ def read_manifest(gen_dir: Path) -> dict:
 
 def verify_manifest(manifest: dict, p: ModelParams, gen_dir: Path) -> None:
     """Raise StaleGeneratedCodeError unless gen_dir was generated from p and today's codegen."""
-    fix = "run `make generate` (python -m codegen) and rebuild"
+    fix = "run `make generate` (python -m rabbit_codegen) and rebuild"
     if manifest["model"]["sha256"] != p.sha256:
         raise StaleGeneratedCodeError(
             f"{gen_dir} was generated from a different version of the model file {p.source} "
@@ -118,7 +118,7 @@ def _generated_dir_for(p: ModelParams) -> Path:
     key = f"{p.name}-{p.sha256[:12]}-{codegen_sources_hash()[:12]}"
     target = _paths.cache_dir() / "generated" / key
     if not (target / "manifest.json").is_file():
-        from codegen.generate import generate
+        from rabbit_codegen.generate import generate
 
         log.info("generating C for model '%s' into %s (once)", p.name, target)
         generate(p.source, target)
@@ -126,7 +126,7 @@ def _generated_dir_for(p: ModelParams) -> Path:
 
 
 def _casadi_functions(p: ModelParams, manifest: dict) -> dict:
-    from codegen.generate import build_modules
+    from rabbit_codegen.generate import build_modules
 
     modules, _ = build_modules(p.source)
     found = {e.name: e.function for mod in modules for e in mod.functions}

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.constants import RELABEL, input_matrix
-from codegen.params import ModelParams
+from rabbit_codegen.constants import RELABEL, input_matrix
+from rabbit_codegen.params import ModelParams
 
 from ._library import Library, load_library
 

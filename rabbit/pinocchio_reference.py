@@ -56,7 +56,7 @@ def _rz(angle: float) -> np.ndarray:
 
 
 def build_pinocchio_model(p):
-    """pin.Model of the model parameters p (codegen.params.ModelParams)."""
+    """pin.Model of the model parameters p (rabbit_codegen.params.ModelParams)."""
     import pinocchio as pin
 
     lt, lf = p.tibia.length, p.femur.length

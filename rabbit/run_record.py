@@ -162,7 +162,7 @@ def provenance(sc: Scenario, g, gait_name, command) -> dict:
     from importlib import metadata
 
     try:
-        version = metadata.version("rabbit")
+        version = metadata.version("rabbit-biped")
     except metadata.PackageNotFoundError:
         version = None
     params = g.library.params

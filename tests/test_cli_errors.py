@@ -1,7 +1,7 @@
 """Issue 12: one error path for every CLI, atomic result folders, Ctrl-C, strict JSON.
 
 The catalogue: each bad input to `python -m rabbit.simulate`, `python -m rabbit.gait
-report|atlas|optimize|export` or `python -m codegen` ends with exit status 2 and one line
+report|atlas|optimize|export` or `python -m rabbit_codegen` ends with exit status 2 and one line
 on stderr that names the problem (no traceback), and an earlier result folder is byte for
 byte as it was.
 """
@@ -47,7 +47,7 @@ FILES = {
     "afile": "not a folder\n",
 }
 
-S, G, C = "rabbit.simulate", "rabbit.gait", "codegen"
+S, G, C = "rabbit.simulate", "rabbit.gait", "rabbit_codegen"
 OUT = ["--out", "earlier", "--no-figures"]
 
 CATALOGUE = [

@@ -1,4 +1,5 @@
-"""generated/ is what `python -m codegen` writes, byte for byte, and it is clean, standalone C."""
+"""generated/ is what `python -m rabbit_codegen` writes, byte for byte, and it is clean,
+standalone C."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ def _diff(name: str, committed: bytes, fresh: bytes, limit: int = 60) -> str:
             committed.decode("utf-8", "replace").splitlines(),
             fresh.decode("utf-8", "replace").splitlines(),
             f"generated/{name}",
-            f"python -m codegen: {name}",
+            f"python -m rabbit_codegen: {name}",
             lineterm="",
         )
     )
@@ -33,7 +34,7 @@ def _diff(name: str, committed: bytes, fresh: bytes, limit: int = 60) -> str:
 def test_python_m_codegen_reproduces_generated_byte_for_byte(tmp_path):
     out = tmp_path / "generated"
     proc = subprocess.run(
-        [sys.executable, "-m", "codegen", "--out", str(out)],
+        [sys.executable, "-m", "rabbit_codegen", "--out", str(out)],
         cwd=REPO_ROOT,
         capture_output=True,
         text=True,
@@ -54,7 +55,7 @@ def test_python_m_codegen_reproduces_generated_byte_for_byte(tmp_path):
     if problems:
         pytest.fail(
             "generated/ is not what the codegen writes now; run `make generate` "
-            "(python -m codegen) and commit the result.\n" + "\n\n".join(problems),
+            "(python -m rabbit_codegen) and commit the result.\n" + "\n\n".join(problems),
             pytrace=False,
         )
 
@@ -162,14 +163,14 @@ def test_every_generator_module_is_hashed():
     """A codegen module used by generation but missing from GENERATOR_MODULES would let
     generated/ go stale silently: the manifest hash must cover every imported module."""
     code = (
-        "import sys, codegen.generate as g; g.build_modules('rabbit'); "
+        "import sys, rabbit_codegen.generate as g; g.build_modules('rabbit'); "
         "print(' '.join(sorted(m.split('.', 1)[1] for m in sys.modules "
-        "if m.startswith('codegen.'))))"
+        "if m.startswith('rabbit_codegen.'))))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO_ROOT
     ).stdout.split()
-    from codegen.sources import GENERATOR_MODULES
+    from rabbit_codegen.sources import GENERATOR_MODULES
 
     missing = sorted(set(out) - set(GENERATOR_MODULES))
     assert not missing, f"add {missing} to codegen/sources.py GENERATOR_MODULES"

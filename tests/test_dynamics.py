@@ -31,7 +31,7 @@ from conftest import (
 )
 from scipy.integrate import solve_ivp
 
-from codegen import dynamics as sym_dynamics
+from rabbit_codegen import dynamics as sym_dynamics
 
 N_SAMPLES = 20
 

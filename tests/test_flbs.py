@@ -2,7 +2,7 @@
 
 References: the closed form dV_L/dt = -sum(l1 z1^2 + l2 z2^2 + l3 S_L^2 + k|S_L|) computed
 here in numpy from the outputs, central finite differences along the generated vector field
-(with a moving beta and a disturbance), and codegen.vhc.lie_derivatives (the VHC layer's
+(with a moving beta and a disturbance), and rabbit_codegen.vhc.lie_derivatives (the VHC layer's
 own Lie derivatives, a separate code path) for d2y/dt2 at fixed beta.
 """
 
@@ -113,9 +113,9 @@ def test_time_derivatives_match_finite_differences(lib, beta):
 
 
 def test_second_derivative_matches_vhc_lie_derivatives(lib, beta):
-    """With dbeta = 0, ddy = Lf2y + LgLfy u of codegen.vhc (sigma inside [0, 1])."""
-    from codegen import vhc
-    from codegen.params import load_model
+    """With dbeta = 0, ddy = Lf2y + LgLfy u of rabbit_codegen.vhc (sigma inside [0, 1])."""
+    from rabbit_codegen import vhc
+    from rabbit_codegen.params import load_model
 
     p = load_model("rabbit")
     q, dq, u = ca.SX.sym("q", 5), ca.SX.sym("dq", 5), ca.SX.sym("u", 4)

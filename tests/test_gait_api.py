@@ -30,10 +30,16 @@ from hzd_support import (
     zero_dynamics_work,
 )
 
-from codegen.quadrature import lobatto_nodes
-from codegen.zero_dynamics import GUARD_TOL, INVARIANCE_TOL, MARGIN_NAMES, MARGIN_NODES, REASONS
 from rabbit.gait import GAITS_DIR, Gait, InvalidGaitError, Limits, UnknownGaitError
 from rabbit.gait.__main__ import main as gait_cli
+from rabbit_codegen.quadrature import lobatto_nodes
+from rabbit_codegen.zero_dynamics import (
+    GUARD_TOL,
+    INVARIANCE_TOL,
+    MARGIN_NAMES,
+    MARGIN_NODES,
+    REASONS,
+)
 
 GAITS = ("paper", "low-torque")
 REPORT_KEYS = (

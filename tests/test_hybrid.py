@@ -41,7 +41,7 @@ def on_orbit(lib, beta, M=3, n_steps=3, **options):
 
 
 def test_reference_gait_is_contact_valid(lib, beta):
-    from codegen.zero_dynamics import DEFAULT_LIMITS, MARGIN_NAMES
+    from rabbit_codegen.zero_dynamics import DEFAULT_LIMITS, MARGIN_NAMES
 
     margins, mask = lib["rabbit_gait_m3_margins"](beta, np.array(DEFAULT_LIMITS))
     assert int(mask[0]) == 0, dict(zip(MARGIN_NAMES, margins, strict=True))

@@ -110,3 +110,16 @@ def test_runtime_modules_are_small():
         for p in (ROOT / "rabbit").rglob("*.py")
     }
     assert {p: n for p, n in sizes.items() if n > MAX_LINES} == {}
+
+
+def test_the_symbolic_layer_is_imported_as_rabbit_codegen(tmp_path):
+    """The folder codegen/ installs as rabbit_codegen (the name `codegen` is taken on PyPI):
+    nothing imports it under its folder name, which works only from the repository root."""
+    code = (
+        "import sys, rabbit, rabbit.simulate, rabbit.gait.optimize, rabbit_codegen.generate; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'codegen'))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path
+    )
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -12,7 +12,7 @@ import pytest
 from conftest import MODELS_DIR, REPO_ROOT
 
 import rabbit
-from codegen.params import ModelFileError, load_model
+from rabbit_codegen.params import ModelFileError, load_model
 
 RABBIT_TOML = (MODELS_DIR / "rabbit.toml").read_text(encoding="utf-8")
 
@@ -215,7 +215,7 @@ def test_codegen_cli_reports_bad_model_file(tmp_path):
     path.write_text(_in_table(RABBIT_TOML, "femur", "com = 0.11", "com = 0.45"), encoding="utf-8")
     out = tmp_path / "out"
     proc = subprocess.run(
-        [sys.executable, "-m", "codegen", "--model", str(path), "--out", str(out)],
+        [sys.executable, "-m", "rabbit_codegen", "--model", str(path), "--out", str(out)],
         cwd=REPO_ROOT,
         capture_output=True,
         text=True,

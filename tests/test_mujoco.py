@@ -23,7 +23,6 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from codegen.params import load_model  # noqa: E402
 from rabbit import Model  # noqa: E402
 from rabbit.gait import Gait, load_gait  # noqa: E402
 from rabbit.mujoco.check import (  # noqa: E402
@@ -41,6 +40,7 @@ from rabbit.mujoco.state import (  # noqa: E402
     rabbit_state,
     u_from_ctrl,
 )
+from rabbit_codegen.params import load_model  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 MODEL_FILES = sorted((REPO / "rabbit" / "models").glob("*.toml"))

@@ -123,7 +123,7 @@ def beta(lib):
 @pytest.fixture(scope="module")
 def orbit(lib, beta):
     """The reference orbit's margins: stance and impact friction ratios, peak torque."""
-    from codegen.zero_dynamics import DEFAULT_LIMITS, MARGIN_NAMES
+    from rabbit_codegen.zero_dynamics import DEFAULT_LIMITS, MARGIN_NAMES
 
     margins, _ = lib["rabbit_gait_m3_margins"](beta, np.array(DEFAULT_LIMITS))
     v = dict(zip(MARGIN_NAMES, np.ravel(margins), strict=True))

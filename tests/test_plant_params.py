@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 from conftest import requires_gcc
 
-from codegen.model_functions import build_model_module
-from codegen.params import load_model
-from codegen.plant_functions import (
+from rabbit._library import load_library
+from rabbit_codegen.model_functions import build_model_module
+from rabbit_codegen.params import load_model
+from rabbit_codegen.plant_functions import (
     N_PLANT_PARAMS,
     PLANT_PARAM_NAMES,
     build_plant_module,
     plant_param_vector,
 )
-from rabbit._library import load_library
 
 FUNCTIONS = ("forward_dynamics", "stance_force", "swing_foot", "kinematics", "impact_map")
 OWN_TOL = {"impact_map": 1e-11}

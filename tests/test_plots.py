@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.params import load_model
 from rabbit import results, viz
 from rabbit.model import Model
 from rabbit.viz import analysis, animation, pose
+from rabbit_codegen.params import load_model
 
 PARAMS = load_model("rabbit")
 VIZ_DIR = Path(viz.__file__).parent

@@ -13,9 +13,9 @@ import pytest
 from conftest import GENERATED_DIR, MODELS_DIR, random_configuration
 
 import rabbit
-from codegen.params import load_model
 from rabbit import _library, _native
 from rabbit._library import NoCompilerWarning, StaleGeneratedCodeError
+from rabbit_codegen.params import load_model
 
 N_SAMPLES = 10
 

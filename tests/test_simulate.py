@@ -87,7 +87,7 @@ def _shortened(name: str, steps: int) -> Scenario:
 
 @pytest.mark.parametrize("name", ["paper-step", "paper-sine", "paper-disturbance"])
 def test_paper_scenarios_walk_and_files_agree(name, tmp_path):
-    from codegen.params import load_model
+    from rabbit_codegen.params import load_model
 
     sc = _shortened(name, 20 if name == "paper-step" else 12)
     summary, rows, traj = _run(sc, tmp_path)

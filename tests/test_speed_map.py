@@ -29,11 +29,11 @@ from hzd_support import (
     outputs,
 )
 
-from codegen import characterization
-from codegen import zero_dynamics as zd
-from codegen.quadrature import mapped_gauss
 from rabbit._library import load_library
 from rabbit.gait import GAITS_DIR, Gait
+from rabbit_codegen import characterization
+from rabbit_codegen import zero_dynamics as zd
+from rabbit_codegen.quadrature import mapped_gauss
 
 GAITS = ("paper", "low-torque")
 SIM_RTOL = 1e-6  # F against the simulated per-step speed (relative)
@@ -63,7 +63,8 @@ def orbit_start(gait, fixed_point, model):
 
 
 def speed_function(M: int, params, N: int) -> ca.Function:
-    """(speed, step_time, zeta-, W(theta-)) of codegen.zero_dynamics with N intervals (CasADi)."""
+    """(speed, step_time, zeta-, W(theta-)) of rabbit_codegen.zero_dynamics with N intervals
+    (CasADi)."""
     beta = ca.MX.sym("beta", 4, M + 1)
     h = zd.hzd_quantities(beta, zd.node_functions(M, params), N)
     keys = ("speed", "step_time", "zeta_minus", "W_minus")

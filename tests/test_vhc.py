@@ -22,8 +22,8 @@ from hzd_support import (
     swing_foot_height,
 )
 
-from codegen import characterization, vhc
 from rabbit.gait import Gait
+from rabbit_codegen import characterization, vhc
 
 GAITS = ("paper", "low-torque")
 INVARIANCE_TOL = 1e-10
@@ -78,7 +78,8 @@ def assert_impact_invariant(model, beta, where: str):
 
 
 def test_bezier_reference_matches_codegen_outputs_and_lie_derivatives(model):
-    """The numpy reference outputs and IO-linearization terms equal codegen.vhc's (M = 3, 5)."""
+    """The numpy reference outputs and IO-linearization terms equal rabbit_codegen.vhc's
+    (M = 3, 5)."""
     rng = np.random.default_rng(3)
     D, h, B = model.mass_matrix, model.bias, model.input_matrix
     for M in (3, 5):
@@ -193,7 +194,7 @@ def test_characterization_returns_nominal_beta_at_nominal_beta_c(gait, model):
 
 
 def characterization_jacobian(gait) -> ca.Function:
-    """AD Jacobian d vec(beta) / d beta_c of codegen.characterization (CasADi)."""
+    """AD Jacobian d vec(beta) / d beta_c of rabbit_codegen.characterization (CasADi)."""
     bc = ca.SX.sym("bc", 2)
     beta = characterization.characterize(bc, ca.DM(gait.beta), gait.library.params)
     return ca.Function("char_jacobian", [bc], [ca.jacobian(ca.vec(beta), bc)])

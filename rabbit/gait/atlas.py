@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.constants import REASONS
+from rabbit_codegen.constants import REASONS
 
 from .single import Gait, Limits
 

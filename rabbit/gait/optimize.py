@@ -21,8 +21,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from codegen import zero_dynamics
-from codegen.params import ModelParams
+from rabbit_codegen import zero_dynamics
+from rabbit_codegen.params import ModelParams
 
 from .optimize_problem import GaitProblem
 from .optimize_start import (

@@ -13,9 +13,9 @@ import math
 import casadi as ca
 import numpy as np
 
-from codegen import vhc, zero_dynamics
-from codegen.model_calls import model_calls
-from codegen.params import ModelParams
+from rabbit_codegen import vhc, zero_dynamics
+from rabbit_codegen.model_calls import model_calls
+from rabbit_codegen.params import ModelParams
 
 from .optimize_target import GaitTarget
 

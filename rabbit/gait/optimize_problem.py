@@ -6,9 +6,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from codegen import vhc, zero_dynamics
-from codegen.params import load_model
-from codegen.quadrature import integration_matrix
+from rabbit_codegen import vhc, zero_dynamics
+from rabbit_codegen.params import load_model
+from rabbit_codegen.quadrature import integration_matrix
 
 from .optimize_constraints import elastic_nlp, gait_rows, phase1_rows
 from .optimize_target import GaitTarget

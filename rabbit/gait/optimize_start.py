@@ -6,8 +6,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from codegen import characterization
-from codegen.params import ModelParams
+from rabbit_codegen import characterization
+from rabbit_codegen.params import ModelParams
 
 from .optimize_target import GaitTarget
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.constants import (
+from rabbit_codegen.constants import (
     DEFAULT_LIMITS,
     MARGIN_NAMES,
     REASONS,
@@ -46,7 +46,7 @@ class Limits:
 
 @dataclass(frozen=True)
 class Margins:
-    """Margins along the orbit (codegen.constants.MARGIN_DOCS) and the verdict."""
+    """Margins along the orbit (rabbit_codegen.constants.MARGIN_DOCS) and the verdict."""
 
     values: dict
     valid: bool

@@ -90,7 +90,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from codegen.params import ModelParams, load_model
+from rabbit_codegen.params import ModelParams, load_model
 
 from .._cli import InputError, Parser, out_file
 from .._cli import run as run_cli

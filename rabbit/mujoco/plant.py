@@ -72,7 +72,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from codegen.params import ModelParams
+from rabbit_codegen.params import ModelParams
 
 from .._cli import InputError
 from ..walk import Walker, WalkFall

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from codegen.params import ModelParams
+from rabbit_codegen.params import ModelParams
 
 from .mjcf import require_mujoco
 

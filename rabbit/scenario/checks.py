@@ -135,7 +135,7 @@ def _check_table(path, name, obj) -> None:
                     'engine = "rigid"',
                 ) from None
         if obj.model != "":
-            from codegen.params import ModelFileError, load_model
+            from rabbit_codegen.params import ModelFileError, load_model
 
             try:
                 load_model(obj.model)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 N_SUBSTEPS_MAX = 16
-"""Most RK4 substeps per call of the generated step (codegen.controller.N_SUBSTEPS_MAX)."""
+"""Most RK4 substeps per call of the generated step (rabbit_codegen.controller.N_SUBSTEPS_MAX)."""
 
 CONTACT_MODES = ("strict", "report")
 """HybridOptions.contact: a friction-cone violation ends the run, or is only counted."""
