@@ -22,6 +22,10 @@ CODEGEN_DIR = Path(__file__).resolve().parent
 MODELS_DIR = CODEGEN_DIR.parent / "rabbit" / "models"
 
 LINK_KEYS = ("length", "mass", "inertia", "com")
+PLANT_LINKS = ("torso", "femur", "tibia")
+PLANT_PARAM_NAMES = tuple(f"{link}.{key}" for link in PLANT_LINKS for key in LINK_KEYS)
+"""The 12 link parameters a plant takes at run time (rabbit_plant_<f>(..., params)), in order."""
+N_PLANT_PARAMS = len(PLANT_PARAM_NAMES)
 ACTUATOR_KEYS = ("rotor_inertia", "gear_ratio", "include_rotor_inertia")
 TOP_KEYS = ("name", "gravity", "torso", "femur", "tibia", "actuators")
 
@@ -179,3 +183,8 @@ def load_model(name_or_path: str | Path) -> ModelParams:
         source=str(path),
         sha256=hashlib.sha256(raw).hexdigest(),
     )
+
+
+def plant_param_vector(p: ModelParams) -> list[float]:
+    """The 12 plant parameters of a model (PLANT_PARAM_NAMES order)."""
+    return [float(getattr(getattr(p, link), key)) for link in PLANT_LINKS for key in LINK_KEYS]

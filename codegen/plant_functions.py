@@ -18,21 +18,18 @@ import casadi as ca
 from . import dynamics, impact, kinematics
 from .emit import CModule
 from .model_functions import DQ_DOC, Q_DOC, U_DOC
-from .params import LINK_KEYS, Link, ModelParams
+from .params import (
+    LINK_KEYS,
+    N_PLANT_PARAMS,
+    PLANT_LINKS,
+    Link,
+    ModelParams,
+)
 
-PLANT_LINKS = ("torso", "femur", "tibia")
-PLANT_PARAM_NAMES = tuple(f"{link}.{key}" for link in PLANT_LINKS for key in LINK_KEYS)
-"""The 12 entries of params, in order."""
-N_PLANT_PARAMS = len(PLANT_PARAM_NAMES)
 PARAMS_DOC = (
     "link parameters: torso, femur, tibia, each (length [m], mass [kg], inertia [kg m^2] "
     "about its COM, com [m] from the joint nearer the hip)"
 )
-
-
-def plant_param_vector(p: ModelParams) -> list[float]:
-    """The 12 params of a model (PLANT_PARAM_NAMES order)."""
-    return [float(getattr(getattr(p, link), key)) for link in PLANT_LINKS for key in LINK_KEYS]
 
 
 def symbolic_params(p: ModelParams, params) -> ModelParams:

@@ -141,8 +141,18 @@ _API_DOC = """\
  *   many, can run concurrently as long as each call has its own arg/res/iw/w (and output
  *   buffers). Inputs are not modified. No function blocks, allocates or does I/O, and
  *   each has a fixed operation count (no data-dependent loops; rabbit_control_m<M>_step
- *   runs n substeps), so its time per call is essentially constant. The checkout,
- *   release, incref and decref functions CasADi also emits are no-ops for this code.
+ *   runs n substeps), so its time per call is essentially constant.
+ *   Each f also exports, undeclared in these headers, CasADi's introspection functions
+ *   (declare them yourself to use them):
+ *     long long int f_n_in(void), f_n_out(void);        number of ports
+ *     const char* f_name_in(long long int i), f_name_out(long long int i);  port names
+ *     const long long int* f_sparsity_in(long long int i), f_sparsity_out(...);
+ *         CasADi's compressed column pattern: (nrow, ncol, 1) for a dense port, which
+ *         every port of this library is, else (nrow, ncol, colind[ncol + 1], row[nnz])
+ *     double f_default_in(long long int i);              0 for every input here
+ *     int f_work_bytes(long long int* sz_arg, long long int* sz_res,
+ *                      long long int* sz_iw, long long int* sz_w);  as f_work, in bytes
+ *   and f_checkout, f_release, f_incref and f_decref, which are no-ops for this code.
  *
  * DATA LAYOUTS
  *   x [14]    closed-loop state (q1..q5, dq1..dq5, u1..u4): the torque u is a state of

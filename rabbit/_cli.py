@@ -26,7 +26,7 @@ EXIT_INTERRUPT = 130
 def _input_errors() -> tuple[type[BaseException], ...]:
     from rabbit_codegen.params import ModelFileError
 
-    from ._library import StaleGeneratedCodeError
+    from ._library import MissingCasadiError, StaleGeneratedCodeError
     from ._native import BuildError
     from .gait import InvalidGaitError, UnknownGaitError
     from .scenario import ScenarioError
@@ -38,6 +38,7 @@ def _input_errors() -> tuple[type[BaseException], ...]:
         InvalidGaitError,
         ModelFileError,
         StaleGeneratedCodeError,
+        MissingCasadiError,
         BuildError,
     )
 

@@ -30,6 +30,23 @@ class StaleGeneratedCodeError(RuntimeError):
     """generated/ does not match the model file or the codegen sources."""
 
 
+class MissingCasadiError(RuntimeError):
+    """The symbolic layer (CasADi) is needed and not installed."""
+
+
+def require_casadi(what: str) -> None:
+    """Raise MissingCasadiError naming `what` unless CasADi can be imported. The runtime
+    needs CasADi only to generate C for another model file, to evaluate without a C
+    compiler and to optimize gaits; the shipped generated/ runs without it."""
+    try:
+        import casadi  # noqa: F401
+    except ImportError:
+        raise MissingCasadiError(
+            f"{what} needs CasADi (the symbolic layer, rabbit_codegen): "
+            "pip install 'rabbit-biped[codegen]' (or casadi==3.8.2)"
+        ) from None
+
+
 class NoCompilerWarning(UserWarning):
     pass
 
@@ -118,6 +135,7 @@ def _generated_dir_for(p: ModelParams) -> Path:
     key = f"{p.name}-{p.sha256[:12]}-{codegen_sources_hash()[:12]}"
     target = _paths.cache_dir() / "generated" / key
     if not (target / "manifest.json").is_file():
+        require_casadi(f"generating C for model '{p.name}'")
         from rabbit_codegen.generate import generate
 
         log.info("generating C for model '%s' into %s (once)", p.name, target)
@@ -126,6 +144,7 @@ def _generated_dir_for(p: ModelParams) -> Path:
 
 
 def _casadi_functions(p: ModelParams, manifest: dict) -> dict:
+    require_casadi("evaluating the model without a C compiler")
     from rabbit_codegen.generate import build_modules
 
     modules, _ = build_modules(p.source)

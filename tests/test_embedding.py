@@ -10,6 +10,7 @@ so the per-step results must agree to the last bit (the test allows 1e-12 relati
 from __future__ import annotations
 
 import csv
+import ctypes
 import json
 import re
 import shutil
@@ -117,6 +118,27 @@ def test_library_has_no_globals_and_only_prefixed_exports(build):
     assert exported and all(name.startswith("rabbit_") for name in exported), [
         n for n in exported if not n.startswith("rabbit_")
     ][:10]
+
+
+def test_introspection_functions_are_exported_as_documented(build):
+    """rabbit.h documents CasADi's undeclared n_in, name_in and sparsity_in of each function:
+    they exist in librabbit.so, name the manifest's ports and give dense patterns."""
+    lib = ctypes.CDLL(str(build.generated / "build" / "librabbit.so"))
+    manifest = json.loads((GENERATED_DIR / "manifest.json").read_text())
+    ll = ctypes.c_longlong
+    for name in ("rabbit_mass_matrix", "rabbit_impact_map", "rabbit_gait_m5_speed"):
+        n_in = getattr(lib, f"{name}_n_in")
+        n_in.restype = ll
+        name_in = getattr(lib, f"{name}_name_in")
+        name_in.restype, name_in.argtypes = ctypes.c_char_p, [ll]
+        sparsity = getattr(lib, f"{name}_sparsity_in")
+        sparsity.restype, sparsity.argtypes = ctypes.POINTER(ll), [ll]
+        ports = manifest["functions"][name]["inputs"]
+        assert n_in() == len(ports)
+        for i, port in enumerate(ports):
+            assert name_in(i).decode() == port["name"]
+            pattern = sparsity(i)
+            assert (pattern[0], pattern[1], pattern[2]) == (port["rows"], port["cols"], 1)
 
 
 def test_umbrella_header_documents_and_sizes_the_api():

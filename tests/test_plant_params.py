@@ -16,13 +16,13 @@ from conftest import requires_gcc
 
 from rabbit._library import load_library
 from rabbit_codegen.model_functions import build_model_module
-from rabbit_codegen.params import load_model
-from rabbit_codegen.plant_functions import (
+from rabbit_codegen.params import (
     N_PLANT_PARAMS,
     PLANT_PARAM_NAMES,
-    build_plant_module,
+    load_model,
     plant_param_vector,
 )
+from rabbit_codegen.plant_functions import build_plant_module
 
 FUNCTIONS = ("forward_dynamics", "stance_force", "swing_foot", "kinematics", "impact_map")
 OWN_TOL = {"impact_map": 1e-11}

@@ -297,7 +297,7 @@ def test_mismatch_trial_is_pure_and_pairs_share_their_robot(built):
     """A row depends on (params, index, seed) alone; trials 2k and 2k + 1 walk the same
     perturbed plant with feedback model and measured; class 0 is the controller's model."""
     from rabbit.study import mismatch
-    from rabbit_codegen.plant_functions import plant_param_vector
+    from rabbit_codegen.params import plant_param_vector
 
     p = dataclasses.replace(mismatch.MismatchParams(), steps=8)
     mod = "rabbit.study.mismatch"

@@ -69,3 +69,26 @@ def test_the_rabbit_command_is_installed(installed, tmp_path):
     assert proc.returncode == 0 and "simulate" in proc.stdout and "study" in proc.stdout
     proc = _run(installed, [sys.executable, str(script), "fly"], tmp_path)
     assert proc.returncode == 2 and "unknown command 'fly'" in proc.stderr
+
+
+def test_the_wheel_runs_without_casadi(installed, tmp_path):
+    """CasADi is the symbolic layer's (the `codegen` extra): with it unimportable, the wheel
+    still walks a scenario on the shipped C, and what needs it says which extra to install."""
+    block = tmp_path / "block"
+    (block / "casadi").mkdir(parents=True)
+    (block / "casadi" / "__init__.py").write_text("raise ImportError('casadi blocked')\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(block), str(installed)])}
+    env.pop("RABBIT_GENERATED_DIR", None)
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", *args], capture_output=True, text=True, cwd=tmp_path, env=env
+        )
+
+    out = tmp_path / "run"
+    proc = run("rabbit.simulate", "--scenario", "paper-step", "--steps", "2", "--out", str(out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert (out / "speed.png").is_file()
+    proc = run("rabbit.gait", "optimize", "--gait", "paper", "--out", str(tmp_path / "g"))
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "pip install 'rabbit-biped[codegen]'" in proc.stderr

@@ -110,6 +110,9 @@ def _export(args) -> int:
 
 
 def _optimize(args) -> int:
+    from .._library import require_casadi
+
+    require_casadi("gait optimization (IPOPT)")
     from .family_optimize import FAMILIES
     from .optimize import TARGETS, GaitOptimizationError, optimize
 

@@ -110,8 +110,8 @@ def check(p: MismatchParams) -> None:
 
 
 def perturbed_params(base: list[float], magnitude: float, rng: np.random.Generator):
-    """The 12 plant parameters (rabbit_codegen.plant_functions order) of one perturbed robot:
-    magnitude [%], draws from rng in that order (module doc)."""
+    """The 12 plant parameters (rabbit_codegen.params.PLANT_PARAM_NAMES order) of one
+    perturbed robot: magnitude [%], draws from rng in that order (module doc)."""
     m = magnitude / 100.0
     out = []
     for i in range(len(LINKS)):
@@ -165,7 +165,7 @@ def warm(p: MismatchParams) -> None:
 
 def trial(p: MismatchParams, index: int, seed: int) -> dict:
     """Trial `index` of a mismatch study with seed `seed` (module doc): its row."""
-    from rabbit_codegen.plant_functions import plant_param_vector
+    from rabbit_codegen.params import plant_param_vector
 
     from ..walk import WalkError
 

@@ -165,7 +165,7 @@ class Walker:
     def set_plant_params(self, params) -> None:
         """Walk the parametric plant of this walker's own library with the 12 link parameters
         `params` ((torso, femur, tibia) x (length, mass, inertia, com), the order of
-        rabbit_codegen.plant_functions.PLANT_PARAM_NAMES; gravity and actuators stay the model
+        rabbit_codegen.params.PLANT_PARAM_NAMES; gravity and actuators stay the model
         file's): model mismatch without generating another model. The values are copied
         into memory this walker owns; None: the controller's own model again."""
         if params is None:
