@@ -72,7 +72,7 @@ def _report(args) -> int:
     print(f"  theta+ / theta-   {rep['theta_plus']:.4f} / {rep['theta_minus']:.4f} rad")
     c = rep["characterization"]
     print(f"  beta_c            torso {c['torso']:.4f} rad, step {c['step_length']:.4f} m")
-    print("  alpha (rows q2..q5):")
+    print("  beta (rows: outputs q2..q5, columns: Bezier coefficients beta_0..beta_M)")
     for row in rep["beta"]:
         print("    " + "  ".join(f"{v:8.4f}" for v in row))
     print("  margins:")

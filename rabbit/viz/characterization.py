@@ -11,6 +11,20 @@ from .analysis import step_phase
 from .style import at_least_span, figure, legend, step_decorations
 
 
+def _at_impacts(ax, steps: dict, column: str, color: str, label: str) -> None:
+    """steps.csv's `column` at each impact (open circles, mid-step on the step axis)."""
+    ax.plot(
+        steps["step"] + 0.5,
+        steps[column],
+        ls="none",
+        marker="o",
+        ms=3.5,
+        mfc="none",
+        color=color,
+        label=label,
+    )
+
+
 def _beta_c_columns(run: Run) -> dict[str, int]:
     """Which column of trajectory beta_c holds which knob (2 columns: torso, step length)."""
     beta = run.trajectory.get("beta_c")
@@ -48,16 +62,7 @@ def plot_characterization(run: Run) -> Figure:
             lw=1.4,
             label="$\\beta_c$ torso angle (control rate)",
         )
-    ax_torso.plot(
-        s["step"] + 0.5,
-        s["torso"],
-        ls="none",
-        marker="o",
-        ms=3.5,
-        mfc="none",
-        color="darkgreen",
-        label="at each impact (steps.csv)",
-    )
+    _at_impacts(ax_torso, s, "torso", "darkgreen", "at each impact (steps.csv)")
     extra = step_decorations(ax_torso, run)
     legend(ax_torso, extra, outside=True, anchor_x=1.1)  # beside the lean axis
     ax_torso.set_ylabel("torso angle [rad]")
@@ -86,16 +91,7 @@ def plot_characterization(run: Run) -> Figure:
                 label="$\\beta_c$ step length (control rate)",
             )
         if "step_length_c" in s:
-            ax_len.plot(
-                s["step"] + 0.5,
-                s["step_length_c"],
-                ls="none",
-                marker="o",
-                ms=3.5,
-                mfc="none",
-                color="saddlebrown",
-                label="$\\beta_c$ at each impact",
-            )
+            _at_impacts(ax_len, s, "step_length_c", "saddlebrown", "$\\beta_c$ at each impact")
     ax_len.plot(
         s["step"] + 0.5,
         s["step_length"],
@@ -123,16 +119,7 @@ def _plot_pace(ax: Axes, run: Run) -> None:
         _step_axis(run), traj["pace"], color="tab:purple", lw=1.4, label="pace knob (control rate)"
     )
     if "pace" in s:
-        ax.plot(
-            s["step"] + 0.5,
-            s["pace"],
-            ls="none",
-            marker="o",
-            ms=3.5,
-            mfc="none",
-            color="indigo",
-            label="at each impact (steps.csv)",
-        )
+        _at_impacts(ax, s, "pace", "indigo", "at each impact (steps.csv)")
     extra = step_decorations(ax, run)
     legend(ax, extra, outside=True, anchor_x=1.1)
     at_least_span(ax, 0.02)
