@@ -9,7 +9,7 @@ contact. Writes DIR/trials.csv (one row per trial), DIR/summary.json (survival r
 95 % Wilson interval per magnitude class, the 50 % survival magnitude), DIR/survival.png
 and DIR/speed_error.png, atomically (Ctrl-C: exit status 130, the completed trials in
 DIR.partial/). --scheduler tcp://HOST:PORT runs the trials on a Dask distributed cluster
-(pip install 'rabbit[cluster]'); the same --seed gives the same trials.csv either way.
+(pip install 'rabbit-biped[cluster]'); the same --seed gives the same trials.csv either way.
 A bad argument: exit status 2 and one line on stderr (docs/studies.md).
 """
 

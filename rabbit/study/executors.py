@@ -57,7 +57,7 @@ class Dask:
         except ImportError:
             raise InputError(
                 f"--scheduler {address}: Dask distributed is not installed; install it with "
-                "pip install 'rabbit[cluster]' (dask[distributed]) or use --workers"
+                "pip install 'rabbit-biped[cluster]' (dask[distributed]) or use --workers"
             ) from None
         if "://" not in address and ":" not in address:
             raise InputError(
