@@ -52,8 +52,15 @@ def notes_of(res: RunResults) -> list[str]:
     return out
 
 
+def _plant_contact(run: WalkOutput) -> dict[int, dict]:
+    """Per step, the contact as an independent plant measured it (MuJoCo: MujocoOutput.contact);
+    empty for the rigid engine, whose plant is the controller's model."""
+    return {int(c["step"]): c for c in getattr(run, "contact", None) or []}
+
+
 def collect(sc: Scenario, g, knobs, run: WalkOutput, reachable: dict, wall: float) -> RunResults:
     rows = []
+    plant = _plant_contact(run)
     for r in run.steps:
         rows.append(
             {
@@ -79,6 +86,11 @@ def collect(sc: Scenario, g, knobs, run: WalkOutput, reachable: dict, wall: floa
                 "impact_slip": int(r["impact_slip"]),
             }
         )
+        c = plant.get(rows[-1]["step"])
+        if c is not None:  # the plant's own contact, not the controller's prediction
+            rows[-1]["min_normal_force"] = float(c["min_stance_force"])
+            rows[-1]["max_friction_ratio"] = float(c["max_cone_ratio"])
+            rows[-1]["slip_ticks"] = int(c["slip_ticks"])
     s = run.samples
     n = len(s)
     x = np.asarray(s["x"]).reshape(n, 14)

@@ -182,3 +182,7 @@ def test_measured_feedback_holds_paper_step_segments_on_mujoco(tmp_path):
     for first, last, v in ((8, 15, 1.0), (60, 80, 1.2)):
         err = np.abs(rows["v_actual"][first:last] / v - 1)
         assert err.max() <= 0.02, (first, err.round(4))
+    # steps.csv holds MuJoCo's own stance contact: inside its elliptic cone (mu = 0.7), no
+    # slip (the controller's prediction on the measured state spikes past 1 at touchdowns)
+    assert rows["max_friction_ratio"].max() <= 0.7 * (1 + 1e-9)
+    assert rows["slip_ticks"].sum() == 0

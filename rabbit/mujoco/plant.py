@@ -38,8 +38,10 @@ motors clamped at the torque limit), starts it at the walker's start state and w
   must hold (speed <= `SLIP_SPEED` outside the first `STRIKE_WINDOW` of a step, and every
   stance contact force inside the friction cone mu as MuJoCo reports it, mj_contactForce);
   a violation is a slip: with contact = "strict" a fall with cause "slip", with "report"
-  it is counted (`contact[i]["slip_ticks"]` and the events list; the step records'
-  slip_ticks stay the controller's model-predicted count). The stance foot must carry
+  it is counted (`contact[i]["slip_ticks"]` and the events list; the walker's own step
+  records keep the controller's model-predicted count, and steps.csv takes MuJoCo's:
+  min_normal_force and max_friction_ratio of a step are MuJoCo's stance contact after the
+  strike window and over the step, slip_ticks its slips). The stance foot must carry
   load: more than `LIFT_HEIGHT` above the floor, or no force on it during a whole tick
   outside the strike window, is a fall "normal_force". The swing foot touching the floor
   behind the stance foot (or at it) later than `LIFTOFF_GRACE` after the step start is a
