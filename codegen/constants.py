@@ -95,3 +95,17 @@ REASONS = (
 """Bit k of the violation mask means REASONS[k]; the last one is a warning."""
 
 WARNING_BITS = 1 << (len(REASONS) - 1)
+
+
+PAPER_GAINS = (
+    (75.0, 75.0, 75.0, 75.0),
+    (90.0, 90.0, 90.0, 150.0),
+    (150.0, 150.0, 300.0, 300.0),
+    (75.0, 75.0, 75.0, 150.0),
+)
+"""FLBS gains of the paper's Table 1, rows k, lambda1, lambda2, lambda3, one column per
+channel (outputs q2..q5): the defaults of the runtime, the scenarios and RABBIT_PAPER_GAINS."""
+
+DEFAULT_EPS = 0.1
+"""Default boundary layer eps of sgn(S_L) = tanh(S_L / eps) (not in the paper, which uses
+sign(S_L); sign chatters in fixed-step RK4)."""

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from .constants import REASONS, WARNING_BITS
+from .constants import DEFAULT_EPS, PAPER_GAINS, REASONS, WARNING_BITS
 from .controller import N_GAINS, N_OPTS, N_STATE, N_SUBSTEPS_MAX
 from .emit import CModule
 from .gait_functions import FAMILY_DEGREES, beta_layout_doc
@@ -83,16 +83,6 @@ def render(modules: list[CModule], p: ModelParams) -> dict[str, str]:
 UMBRELLA = "rabbit"
 """generated/rabbit.h: includes every module header and documents the C API."""
 
-PAPER_GAINS = (
-    (75.0, 75.0, 75.0, 75.0),
-    (90.0, 90.0, 90.0, 150.0),
-    (150.0, 150.0, 300.0, 300.0),
-    (75.0, 75.0, 75.0, 150.0),
-)
-"""FLBS gains of paper Table 1 (SPEC section 6): k, lambda1, lambda2, lambda3."""
-
-DEFAULT_EPS = 0.1
-"""The runtime's default boundary layer of tanh(S_L / eps) (rabbit.hybrid.HybridOptions)."""
 
 _API_DOC = """\
  * The C API of the generated code: one header for the whole library.

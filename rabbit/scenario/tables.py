@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
+from rabbit_codegen.constants import DEFAULT_EPS, PAPER_GAINS
+
 SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 KNOBS = ("pace", "torso", "step_length")
 """Knob names: `pace` moves along a gait family (rabbit.gait.family); `torso` and
@@ -136,12 +138,12 @@ class LowLevel:
 
     dt: float = 1e-3
     substeps: int = 1
-    eps: float = 0.1
+    eps: float = DEFAULT_EPS
     reinit_u_at_impact: bool = True
-    k: tuple[float, ...] = (75.0, 75.0, 75.0, 75.0)
-    lambda1: tuple[float, ...] = (90.0, 90.0, 90.0, 150.0)
-    lambda2: tuple[float, ...] = (150.0, 150.0, 300.0, 300.0)
-    lambda3: tuple[float, ...] = (75.0, 75.0, 75.0, 150.0)
+    k: tuple[float, ...] = PAPER_GAINS[0]
+    lambda1: tuple[float, ...] = PAPER_GAINS[1]
+    lambda2: tuple[float, ...] = PAPER_GAINS[2]
+    lambda3: tuple[float, ...] = PAPER_GAINS[3]
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rabbit_codegen.constants import DEFAULT_EPS
+from rabbit_codegen.constants import PAPER_GAINS as PAPER_GAINS_TABLE
+
 N_SUBSTEPS_MAX = 16
 """Most RK4 substeps per call of the generated step (rabbit_codegen.controller.N_SUBSTEPS_MAX)."""
 
@@ -24,10 +27,10 @@ class FLBSGains:
     lambda2 z2^2 + lambda3 S_L^2 + k S_L sgn(S_L)).
     """
 
-    k: tuple[float, float, float, float] = (75.0, 75.0, 75.0, 75.0)
-    lambda1: tuple[float, float, float, float] = (90.0, 90.0, 90.0, 150.0)
-    lambda2: tuple[float, float, float, float] = (150.0, 150.0, 300.0, 300.0)
-    lambda3: tuple[float, float, float, float] = (75.0, 75.0, 75.0, 150.0)
+    k: tuple[float, float, float, float] = PAPER_GAINS_TABLE[0]
+    lambda1: tuple[float, float, float, float] = PAPER_GAINS_TABLE[1]
+    lambda2: tuple[float, float, float, float] = PAPER_GAINS_TABLE[2]
+    lambda3: tuple[float, float, float, float] = PAPER_GAINS_TABLE[3]
 
     def as_vector(self) -> np.ndarray:
         """gains[16] = (k, lambda1, lambda2, lambda3), the layout of the generated C."""
@@ -69,7 +72,7 @@ class HybridOptions:
 
     dt: float = 1e-3
     substeps: int = 1
-    eps: float = 0.1
+    eps: float = DEFAULT_EPS
     gains: FLBSGains = PAPER_GAINS
     reinit_u_at_impact: bool = True
     event_tol: float = 1e-9
