@@ -112,7 +112,7 @@ const char* rabbit_walk_call_name(int i) {
   }
 }
 
-int rabbit_walk_calls(const rabbit_walk* w, long* counts) {
+int rabbit_walk_calls(const rabbit_walk* w, long long* counts) {
   memcpy(counts, w->calls, sizeof w->calls);
   return RABBIT_WALK_N_CALLS;
 }

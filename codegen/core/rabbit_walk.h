@@ -305,7 +305,7 @@ typedef struct {
   int sample_due;              /* the sample at t is not written yet */
   int awaiting;                /* external: RABBIT_WALK_UPDATE returned, not yet resumed */
   long ticks;                  /* control ticks run (counting partial ones) */
-  long calls[RABBIT_WALK_N_CALLS]; /* generated calls by function (a tick profile) */
+  long long calls[RABBIT_WALK_N_CALLS]; /* generated calls by function (a tick profile) */
   int fall_cause;
   double fall_time;
   int fall_step;
@@ -429,7 +429,7 @@ void rabbit_walk_follow(double* v, double* dv, double target, double tau, double
 
 /* Calls of each generated function since init: counts[RABBIT_WALK_N_CALLS]; returns
  * RABBIT_WALK_N_CALLS. rabbit_walk_call_name(i): the name of entry i (NULL out of range). */
-int rabbit_walk_calls(const rabbit_walk* w, long* counts);
+int rabbit_walk_calls(const rabbit_walk* w, long long* counts);
 const char* rabbit_walk_call_name(int i);
 
 const char* rabbit_walk_strerror(int code);
