@@ -1,8 +1,8 @@
 """Characterization map beta_c = (torso angle, step length) -> impact-invariant beta.
 
 Built around a nominal gait beta_nom (data, an input of the generated functions). Only the
-free data are deformed (SPEC section 9), and beta_0, beta_1 are rebuilt by the invariance
-map, so every beta it produces is exactly impact invariant:
+free data are deformed (docs/gaits.md, "The characterization map"), and beta_0, beta_1
+are rebuilt by the invariance map, so every beta it produces is exactly impact invariant:
 
 * pre-impact pose: the hip keeps its nominal height h and its nominal share a/L of the
   step; each leg reaches its foot by two-link inverse kinematics with the nominal knee

@@ -1,7 +1,7 @@
 """Lagrangian single-support dynamics D(q) ddq + C(q, dq) dq + G(q) = B (u + tau_dist).
 
 Absolute angles make B = (d phi / d q)^T constant, with phi the relative joint angles
-(SPEC section 3), and its left annihilator 1^T.
+(conventions: README.md), and its left annihilator 1^T.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def forward_dynamics(q, dq, u, tau_dist, p: ModelParams):
 
 
 def stance_reaction_force(q, dq, ddq, p: ModelParams):
-    """Ground reaction on the stance foot: M_tot (p_com'' + (0, g)) (SPEC section 5)."""
+    """Ground reaction on the stance foot: M_tot (p_com'' + (0, g)), Newton for the whole robot."""
     com = center_of_mass(q, p)
     velocity = ca.jacobian(com, q) @ dq
     acceleration = ca.jacobian(velocity, q) @ dq + ca.jacobian(velocity, dq) @ ddq
@@ -78,5 +78,5 @@ def stance_reaction_force(q, dq, ddq, p: ModelParams):
 
 
 def angular_momentum_about_stance_foot(q, dq, p: ModelParams):
-    """xi2 = 1^T D(q) dq: generalized momentum of the whole-body rotation (SPEC section 5)."""
+    """xi2 = 1^T D(q) dq: the angular momentum about the stance foot."""
     return ca.DM.ones(1, N_DOF) @ mass_matrix(q, p) @ dq

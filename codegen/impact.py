@@ -1,4 +1,5 @@
-"""Rigid impact of the swing foot, on the 7-DOF model, and the leg relabeling (SPEC section 3).
+"""Rigid impact of the swing foot on the 7-DOF model, and the leg relabeling (README.md,
+Conventions).
 
 Extended coordinates q_e = (q, p_sw): the absolute angles and the position of the foot that
 strikes the ground, so every link point is p_sw + (r(q) - foot_sw(q)). Before impact the

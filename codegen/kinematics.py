@@ -1,4 +1,4 @@
-"""Planar kinematics of the five-link biped in absolute link angles (SPEC section 3).
+"""Planar kinematics of the five-link biped in absolute link angles (conventions: README.md).
 
 q = (q1..q5): stance tibia, stance femur, torso, swing femur, swing tibia; each angle is
 that of the vector from the link's lower joint to its upper joint, clockwise from the

@@ -1,9 +1,10 @@
 """Virtual holonomic constraints y = h0(q) - h_d(sigma(theta), beta) and their Lie derivatives.
 
 h0(q) = (q2, q3, q4, q5), phase theta = q1, sigma = (theta - theta+)/(theta- - theta+),
-beta the 4 x (M+1) Bezier coefficients (rows q2..q5). Impact invariance (SPEC section 4)
-fixes theta+ = beta[3, M], theta- = beta[3, 0] and the columns beta_0, beta_1 from the
-pre-impact pose; the free data of a gait are that pose and the columns beta_2..beta_{M-1}.
+beta the 4 x (M+1) Bezier coefficients (rows q2..q5). Impact invariance (docs/gaits.md,
+"Impact-invariant Bezier VHCs") fixes theta+ = beta[3, M], theta- = beta[3, 0] and the
+columns beta_0, beta_1 from the pre-impact pose; the free data of a gait are that pose and
+the columns beta_2..beta_{M-1}.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def phase_limits(beta):
 def desired(theta, beta, *, clip: bool = True):
     """h_d(theta) and its first two derivatives with respect to theta.
 
-    clip: sigma is clipped to [0, 1] (SPEC section 4), h_d held constant outside and its
+    clip: sigma is clipped to [0, 1], h_d held constant outside and its
     derivatives zero there, so that L_f y = d/dt y everywhere.
     """
     theta_plus, theta_minus = phase_limits(beta)

@@ -1,4 +1,4 @@
-"""Hybrid zero dynamics, the speed map F(beta) and the validity margins (SPEC section 5).
+"""Hybrid zero dynamics, the speed map F(beta) and the validity margins (docs/gaits.md).
 
 On the manifold q = Phi(theta): xi1 = theta, xi2 = 1^T D(q) dq = I(theta) dtheta/dt,
 dxi2/dt = kappa2(theta) = -1^T G(Phi(theta)), so with zeta = xi2^2 / 2:
