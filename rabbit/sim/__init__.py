@@ -1,2 +1,3 @@
-"""The parts of the hybrid integrator (rabbit.hybrid): its options and gains (`options`),
-and the records of a run (`records`)."""
+"""The parts of a run around the C core: the hybrid integrator's options and gains
+(`options`), the records of a run (`records`) and what a run reports while it walks
+(`progress`)."""

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import ctypes
 
+from rabbit_codegen.params import N_PLANT_PARAMS as N_PLANT_PARAMS
+
 DONE, FULL, STEP, UPDATE, FELL = 0, 1, 2, 3, 4
 KNOBS_GAIT, KNOBS_FAMILY = 0, 1
 HL_INTERNAL, HL_EXTERNAL = 0, 1
@@ -21,8 +23,6 @@ PLANT_FUNCTIONS = (
 
 PLANT_PARAM_FUNCTIONS = tuple(n.replace("rabbit_", "rabbit_plant_", 1) for n in PLANT_FUNCTIONS)
 """The parametric plant functions (link parameters as the last input), in the same order."""
-N_PLANT_PARAMS = 12
-"""rabbit_walk_plant.params: (torso, femur, tibia) x (length, mass, inertia, com)."""
 
 FALL_NAMES = (  # indexed by the C core's RABBIT_WALK_FALL_* (rabbit_walk_fall_name)
     "none",
