@@ -203,6 +203,11 @@ def forward_dynamics_call(fn: NativeFunction):
         raise ValueError(f"{fn.name}: forward_dynamics_call needs 4 inputs and 1 output")
     if any(s.cols != 1 for s in fn.inputs + fn.outputs):
         raise ValueError(f"{fn.name}: forward_dynamics_call needs vector ports")
+    from ._fastcall import forward_dynamics_call as extension_call
+
+    fast = extension_call(fn)
+    if fast is not None:
+        return fast
     local = threading.local()
     zeros = [np.zeros(s.size) for s in fn.inputs[2:]]
     byref = ctypes.byref

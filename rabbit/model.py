@@ -107,12 +107,13 @@ class Model:
         and NaN/inf inputs raise ValueError naming the input. Thread-safe: the buffers are
         per thread.
 
-        The native backend's fast path (about 1.2 us from Python, 4.7 us before; see
-        `rabbit._binding.forward_dynamics_call`) takes float64 numpy arrays of exactly these
-        shapes; lists, column vectors and other dtypes are converted on the checked path
-        (about 2.3 us). For many states at once use `forward_dynamics_batch` (about 0.23 us
-        per state); with the inputs written in place, `forward_dynamics_prepared` (about
-        0.55 us, unchecked).
+        The native backend's fast path takes finite float64 numpy arrays of exactly these
+        shapes: about 0.55 us from Python through a small CPython extension compiled once
+        (rabbit._fastcall; the ctypes path, about 1.2 us, serves where it cannot be built,
+        or with RABBIT_NO_EXTENSION=1). Lists, column vectors, other dtypes and strided
+        arrays are converted on the checked path (about 2.3 us). For many states at once
+        use `forward_dynamics_batch` (about 0.23 us per state); with the inputs written in
+        place, `forward_dynamics_prepared` (about 0.59 us, unchecked).
         """
         u = self._zero4 if u is None else u
         tau_dist = self._zero4 if tau_dist is None else tau_dist

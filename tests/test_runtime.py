@@ -300,3 +300,31 @@ def test_accepted_input_forms(backend_model):
         m.library["rabbit_mass_matrix"](q, q)
     with pytest.raises(KeyError, match="available"):
         m.library["rabbit_no_such_function"]
+
+
+def test_forward_dynamics_extension_equals_the_ctypes_binding():
+    """Model.forward_dynamics through the compiled extension (rabbit._fastcall) gives the
+    checked ctypes binding's ddq bit for bit, takes None for u and tau_dist, and leaves
+    what it cannot do exactly (lists, other dtypes, strides, NaN) to the checked path."""
+    from rabbit._fastcall import extension
+
+    model = rabbit.Model.load()
+    if model.backend != "native" or extension() is None:
+        pytest.skip("no native backend or no Python headers for the extension")
+    assert model.forward_dynamics.__name__ == "forward_dynamics" and hasattr(
+        model.forward_dynamics, "spec"
+    )
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        q, dq = random_configuration(rng), rng.normal(size=5)
+        u, tau = rng.normal(size=4) * 50, rng.normal(size=4)
+        checked = model._fd(q, dq, u, tau)[0]
+        assert np.array_equal(model.forward_dynamics(q, dq, u, tau), checked)
+        zero = model._fd(q, dq, np.zeros(4), np.zeros(4))[0]
+        assert np.array_equal(model.forward_dynamics(q, dq), zero)
+        assert np.array_equal(model.forward_dynamics(list(q), dq, u, tau), checked)
+        assert np.array_equal(model.forward_dynamics(np.repeat(q, 2)[::2], dq, u, tau), checked)
+    with pytest.raises(ValueError, match="'dq' contains NaN"):
+        model.forward_dynamics(q, np.full(5, np.nan), u, tau)
+    with pytest.raises(ValueError, match="'u' needs 4 values"):
+        model.forward_dynamics(q, dq, np.ones(5), tau)
