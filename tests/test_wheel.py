@@ -48,6 +48,7 @@ def test_the_wheel_ships_generated_code_and_runs_without_regenerating(installed,
     for name in ("manifest.json", "rabbit.h", "rabbit_walk.c", "rabbit_gait.c", "Makefile"):
         assert (gen / name).is_file(), name
     assert (installed / "rabbit_codegen" / "core" / "rabbit_walk.c").is_file()
+    assert (installed / "rabbit" / "_fastcall.c").is_file()  # the forward-dynamics extension
     code = "import rabbit, rabbit._paths as p; print(rabbit.__file__); print(p.generated_dir())"
     where = _run(installed, [sys.executable, "-c", code], tmp_path)
     assert where.returncode == 0, where.stderr
