@@ -15,17 +15,15 @@ import importlib.machinery
 import importlib.util
 import logging
 import os
-import subprocess
 import sys
 import sysconfig
-import tempfile
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from . import _paths
-from ._native import find_compiler
+from ._native import compile_into, find_compiler
 
 log = logging.getLogger("rabbit")
 SOURCE = Path(__file__).with_name("_fastcall.c")
@@ -42,7 +40,6 @@ def _flags() -> list[str]:
 def _build(compiler: str) -> Path | None:
     if not SOURCE.is_file():
         return None
-
     key = hashlib.sha256(
         "\0".join(
             [compiler, sys.version, np.__version__, " ".join(_flags()), SOURCE.read_text()]
@@ -54,16 +51,10 @@ def _build(compiler: str) -> Path | None:
     if not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
         log.debug("fast call extension skipped: no Python.h (install the Python headers)")
         return None
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=target.suffix, dir=target.parent)
-    os.close(fd)
-    cmd = [compiler, *_flags(), "-o", tmp, str(SOURCE)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = compile_into(target, [compiler, *_flags()], [str(SOURCE)])
     if proc.returncode != 0:
-        Path(tmp).unlink(missing_ok=True)
-        log.debug("fast call extension skipped: %s\n%s", " ".join(cmd), proc.stderr)
+        log.debug("fast call extension skipped: %s\n%s", " ".join(proc.args), proc.stderr)
         return None
-    os.replace(tmp, target)
     return target
 
 

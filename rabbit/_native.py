@@ -64,18 +64,26 @@ def build_library(gen_dir: Path, cache: Path, compiler: str, *, verbose: bool = 
     target = target_dir / f"librabbit{suffix}"
     if target.exists():
         return target
-    target_dir.mkdir(parents=True, exist_ok=True)
     if verbose:
         log.info("compiling generated C from %s (once; cached in %s)", gen_dir, target_dir)
-    fd, tmp = tempfile.mkstemp(suffix=suffix, dir=target_dir)
-    os.close(fd)
-    cmd = [compiler, *CFLAGS, "-o", tmp, *map(str, srcs), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = compile_into(target, [compiler, *CFLAGS], [*map(str, srcs), "-lm"])
     if proc.returncode != 0:
-        Path(tmp).unlink(missing_ok=True)
         raise BuildError(
-            f"compiling the generated C failed (exit {proc.returncode}):\n  {' '.join(cmd)}\n"
+            f"compiling the generated C failed (exit {proc.returncode}):\n  {' '.join(proc.args)}\n"
             f"{proc.stdout}{proc.stderr}"
         )
-    os.replace(tmp, target)
     return target
+
+
+def compile_into(target: Path, head: list[str], tail: list[str]) -> subprocess.CompletedProcess:
+    """Run `head -o TMP tail` with TMP beside target, then rename TMP to target: concurrent
+    processes never see a half-written file (a failed build leaves nothing)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=target.suffix, dir=target.parent)
+    os.close(fd)
+    proc = subprocess.run([*head, "-o", tmp, *tail], capture_output=True, text=True)
+    if proc.returncode != 0:
+        Path(tmp).unlink(missing_ok=True)
+    else:
+        os.replace(tmp, target)
+    return proc
