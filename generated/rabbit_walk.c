@@ -861,12 +861,13 @@ static int supervise(rabbit_walk* w) {
   if (w->hl_k % w->every == 0) {
     const double trust = w->alpha[0] / w->alpha_nom[0];
     const double lead = (g->lead * w->lag + g->shaping_delay * g->demand_filter) * trust;
+    const int measured = g->feedback != 0.0;
     double target, dtarget, lo, hi, win;
     int out_of_range;
     shaper_update(w, v_des, demand_derivative(g, s) * dsigma, w->period);
     shaper_led(w, lead, &target, &dtarget);
-    if (g->feedback != 0.0) target += w->bias;
-    if (g->feedback != 0.0 && w->bias_known && w->has_walked) {
+    if (measured) target += w->bias;
+    if (measured && w->bias_known && w->has_walked) {
       const double lam = exp(-w->t_pred / w->lag);
       target -= g->feedback_lag * lam / (1.0 - lam) * (w->v_walked - w->sh_v);
     }
@@ -874,11 +875,11 @@ static int supervise(rabbit_walk* w) {
     reference_update(w, target, dtarget, lo, hi, w->period);
     memcpy(w->k_from, w->k_cmd, sizeof w->k_cmd);
     win = window(w, sigma);
-    if (g->feedback != 0.0) w->ff_pending += w->ref_dv * w->period;
+    if (measured) w->ff_pending += w->ref_dv * w->period;
     if (win > 0.0) {
       const double dtw = win * w->period;
       double dv_ff = w->ref_dv;
-      if (g->feedback != 0.0) { /* what the reference moved, released over the window left */
+      if (measured) { /* what the reference moved, released over the window left */
         const double left = window_left(w, sigma);
         const double share = left > 0.0 ? fmin(1.0, win * dsigma * w->period / left) : 1.0;
         dv_ff = share * w->ff_pending / dtw;
