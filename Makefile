@@ -5,15 +5,35 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= out
 
-.PHONY: setup generate test lint format demo gaits bench docs clean
+.PHONY: setup lock generate test lint format demo gaits bench docs clean
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+# The development environment is pinned by constraints.txt (every package, pip included);
+# pyproject.toml keeps ranges for people who install the library into their own environment.
+LOCK   := constraints.txt
+
+$(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet --constraint $(LOCK) --upgrade pip
+	$(BIN)/python -m pip install --quiet --constraint $(LOCK) -e '.[test]'
 	touch $(STAMP)
+
+# Re-resolve the newest versions that pyproject.toml allows, in a throw-away venv, and pin
+# them all (test and docs extras included) in constraints.txt.
+LOCK_VENV := build/lock-venv
+
+lock:
+	rm -rf $(LOCK_VENV)
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(LOCK_VENV)/bin/python -m pip install --quiet -e '.[test,docs]'
+	{ echo "# The pinned development environment (make setup installs it; make lock refreshes it)."; \
+	  echo "# Resolved by make lock with $$($(LOCK_VENV)/bin/python --version) on $$(uname -sm)."; \
+	  $(LOCK_VENV)/bin/python -m pip freeze --all --exclude-editable --exclude setuptools; } > $(LOCK).tmp
+	mv $(LOCK).tmp $(LOCK)
+	rm -rf $(LOCK_VENV)
+	@echo "pinned $$(grep -vc '^#' $(LOCK)) packages in $(LOCK)"
 
 generate: setup
 	$(BIN)/python -m rabbit_codegen
@@ -45,7 +65,7 @@ bench: setup
 DOCS_STAMP := $(VENV)/.docs-stamp
 
 $(DOCS_STAMP): $(STAMP)
-	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	$(BIN)/python -m pip install --quiet --constraint $(LOCK) -e '.[docs]'
 	touch $(DOCS_STAMP)
 
 # rabbit's __all__ lists its API names, not its subpackages, so pdoc is given each public

@@ -46,55 +46,152 @@ Chebyshev nodes is both faster and, on the worst gait, as accurate. Measured (ba
 2-core Xeon): rabbit_gait_m3_speed 2.9 us and _m5_speed 3.2 us, against 15.5 and 16.2 us for
 the 33-node Chebyshev version with the impact map in the AD graph; about 9,000 and 9,800
 operations, 0.3 ns each, of which the 110 sin/cos pairs take about 0.4 us.
+
+Machine independence. Every table is computed in 40-digit arithmetic (mpmath, pure-Python
+integers) from closed forms -- the nodes by Newton's method on P_n or from cos(pi j / N), the
+cumulative matrices from the three-term recurrences and the discrete orthogonality of the
+polynomials at the nodes -- and rounded once to double. No BLAS, LAPACK or vectorized
+transcendental (numpy's SIMD cos and power differ in the last bit between processors) is on
+the path, so the tables, and the C that embeds them, depend only on this file.
 """
 
 from __future__ import annotations
 
+from fractions import Fraction
 from functools import cache
 from math import factorial
 
+import mpmath
 import numpy as np
-from numpy.polynomial import chebyshev as C
-from numpy.polynomial import legendre as L
 
 SAUSAGE_DEGREE = 7
+DIGITS = 40
+"""Decimal digits of the arithmetic the tables are computed in before their one rounding."""
+
+
+def _to_float(values) -> np.ndarray:
+    """Round an (nested) list of mpf once to a float64 array."""
+    return np.array(
+        [[float(v) for v in row] for row in values]
+        if values and isinstance(values[0], list)
+        else [float(v) for v in values]
+    )
+
+
+@cache
+def _lobatto_mp(N: int) -> tuple[list, list]:
+    """(cos(pi r / N) for r = 0..2N-1, x_j = -cos(pi j / N)), in DIGITS digits."""
+    with mpmath.workdps(DIGITS):
+        cosines = [mpmath.cospi(mpmath.mpf(r) / N) for r in range(2 * N)]
+    return cosines, [-cosines[j] for j in range(N + 1)]
 
 
 @cache
 def lobatto_nodes(N: int) -> np.ndarray:
     """sigma_j = (1 - cos(pi j / N)) / 2, j = 0..N (increasing, endpoints included)."""
-    return (1.0 - np.cos(np.pi * np.arange(N + 1) / N)) / 2.0
+    cosines, _ = _lobatto_mp(N)
+    with mpmath.workdps(DIGITS):
+        return _to_float([(1 - cosines[j]) / 2 for j in range(N + 1)])
+
+
+def _chebyshev_integral(T: list, m: int) -> mpmath.mpf:
+    """Q_m = int_{-1}^{x} T_m, from the values T[k] = T_k(x), k = 0..m+1:
+    Q_0 = T_1 + 1, Q_1 = (T_2 - 1)/4, Q_m = T_{m+1}/(2(m+1)) - T_{m-1}/(2(m-1)) - Q_m(-1)."""
+    if m == 0:
+        return T[1] + 1
+    if m == 1:
+        return (T[2] - 1) / 4
+    at_minus_one = mpmath.mpf((-1) ** (m + 1)) / (2 * (m + 1)) - mpmath.mpf((-1) ** (m - 1)) / (
+        2 * (m - 1)
+    )
+    return T[m + 1] / (2 * (m + 1)) - T[m - 1] / (2 * (m - 1)) - at_minus_one
 
 
 @cache
 def integration_matrix(N: int) -> np.ndarray:
-    """(N+1) x (N+1) matrix S with (S f)_j = int_0^{sigma_j} f(s) ds for f of degree <= N."""
-    x = 2.0 * lobatto_nodes(N) - 1.0
-    V = C.chebvander(x, N)
-    coeffs = np.linalg.solve(V, np.eye(N + 1))  # column k: Chebyshev coefficients of e_k
-    integrated = C.chebint(coeffs, lbnd=-1.0, axis=0)  # d/dx; ds = dx / 2
-    S = C.chebval(x, integrated).T / 2.0
-    S[0, :] = 0.0
-    return S
+    """(N+1) x (N+1) matrix S with (S f)_j = int_0^{sigma_j} f(s) ds for f of degree <= N.
+
+    The interpolant through the Lobatto nodes x_k = -cos(pi k / N) is
+    f = sum_m a_m T_m, a_m = (2 / N) gamma_m sum_k eps_k f_k T_m(x_k) (gamma, eps = 1/2 at the
+    ends, 1 inside), with T_m(x_j) = cos(pi m (N - j) / N); so
+    S_jk = (1 / N) eps_k sum_m gamma_m T_m(x_k) Q_m(x_j) (ds = dx / 2).
+    """
+    cosines, _ = _lobatto_mp(N)
+    with mpmath.workdps(DIGITS):
+        T = [[cosines[(m * (N - j)) % (2 * N)] for m in range(N + 2)] for j in range(N + 1)]
+        Q = [[_chebyshev_integral(T[j], m) for m in range(N + 1)] for j in range(N + 1)]
+        half = mpmath.mpf(1) / 2
+        ends = [half if m in (0, N) else 1 for m in range(N + 1)]
+        TE = [[ends[m] * T[k][m] for m in range(N + 1)] for k in range(N + 1)]
+        S = [[ends[k] * mpmath.fdot(TE[k], Q[j]) / N for k in range(N + 1)] for j in range(N + 1)]
+    S[0] = [mpmath.mpf(0)] * (N + 1)
+    return _to_float(S)
 
 
-def sausage_coefficients(d: int) -> np.ndarray:
+def _legendre_values(x: mpmath.mpf, n: int) -> list:
+    """[P_0(x) .. P_n(x)] by (m + 1) P_{m+1} = (2m + 1) x P_m - m P_{m-1}."""
+    P = [mpmath.mpf(1), x]
+    for m in range(1, n):
+        P.append(((2 * m + 1) * x * P[m] - m * P[m - 1]) / (m + 1))
+    return P[: n + 1]
+
+
+def _legendre_root(n: int, i: int) -> mpmath.mpf:
+    """The i-th root of P_n in increasing order, by Newton's method from the Tricomi guess."""
+    x = -mpmath.cos(mpmath.pi * (i + mpmath.mpf(3) / 4) / (n + mpmath.mpf(1) / 2))
+    tol = mpmath.mpf(10) ** (-DIGITS + 2)
+    for _ in range(100):
+        P = _legendre_values(x, n)
+        dP = n * (x * P[n] - P[n - 1]) / (x * x - 1)
+        step = P[n] / dP
+        x -= step
+        if abs(step) < tol:
+            return x
+    raise ArithmeticError(f"Newton's method on P_{n} did not converge for root {i}")
+
+
+@cache
+def _gauss_legendre_mp(n: int) -> tuple[list, list, list]:
+    """(x_k, w_k, S_jk = int_{-1}^{x_j} l_k) of the n-node Gauss-Legendre rule, DIGITS digits.
+
+    w_k = 2 / ((1 - x_k^2) P_n'(x_k)^2). The Lagrange basis l_k = sum_{m < n} a_mk P_m with
+    a_mk = (2m + 1)/2 w_k P_m(x_k) (the rule is exact for P_m l_k, degree <= 2n - 2), and
+    int_{-1}^x P_m = (P_{m+1} - P_{m-1}) / (2m + 1) (m >= 1), so
+    S_jk = w_k / 2 [x_j + 1 + sum_{m=1}^{n-1} P_m(x_k) (P_{m+1}(x_j) - P_{m-1}(x_j))].
+    """
+    with mpmath.workdps(DIGITS):
+        x = [_legendre_root(n, i) for i in range(n)]
+        P = [_legendre_values(xk, n) for xk in x]
+        w = [
+            2 / ((1 - xk * xk) * (n * (xk * Pk[n] - Pk[n - 1]) / (xk * xk - 1)) ** 2)
+            for xk, Pk in zip(x, P)
+        ]
+        D = [[P[j][m + 1] - P[j][m - 1] for m in range(1, n)] for j in range(n)]
+        S = [
+            [w[k] / 2 * (x[j] + 1 + mpmath.fdot(P[k][1:n], D[j])) for k in range(n)]
+            for j in range(n)
+        ]
+    return x, w, S
+
+
+def sausage_coefficients(d: int) -> list[Fraction]:
     """Odd-power coefficients c_k of g(x) = sum_k c_k x^(2k+1), the arcsin series to degree d
-    (odd), normalized so that g(1) = 1."""
+    (odd), normalized so that g(1) = 1, as exact rationals."""
     if d < 1 or d % 2 == 0:
         raise ValueError(f"the sausage map needs an odd degree, got {d}")
-    c = np.array(
-        [factorial(2 * k) / (4**k * factorial(k) ** 2 * (2 * k + 1)) for k in range((d + 1) // 2)]
-    )
-    return c / c.sum()
+    c = [
+        Fraction(factorial(2 * k), 4**k * factorial(k) ** 2 * (2 * k + 1))
+        for k in range((d + 1) // 2)
+    ]
+    total = sum(c)
+    return [ck / total for ck in c]
 
 
-def sausage_map(x: np.ndarray, d: int = SAUSAGE_DEGREE) -> tuple[np.ndarray, np.ndarray]:
+def _sausage_mp(x: mpmath.mpf, d: int) -> tuple[mpmath.mpf, mpmath.mpf]:
     """(g(x), g'(x)) of the degree-d sausage map of [-1, 1] onto itself."""
-    c = sausage_coefficients(d)
-    x = np.asarray(x, dtype=float)
-    g = sum(ck * x ** (2 * k + 1) for k, ck in enumerate(c))
-    dg = sum(ck * (2 * k + 1) * x ** (2 * k) for k, ck in enumerate(c))
+    c = [mpmath.mpf(ck.numerator) / ck.denominator for ck in sausage_coefficients(d)]
+    g = mpmath.fsum(ck * x ** (2 * k + 1) for k, ck in enumerate(c))
+    dg = mpmath.fsum(ck * (2 * k + 1) * x ** (2 * k) for k, ck in enumerate(c))
     return g, dg
 
 
@@ -107,8 +204,10 @@ def mapped_gauss(n: int, d: int = SAUSAGE_DEGREE) -> tuple[np.ndarray, np.ndarra
     nodes are symmetric, sigma_{n-1-j} = 1 - sigma_j, and increasing. d = 1 is plain
     Gauss-Legendre.
     """
-    x, w = L.leggauss(n)
-    coeffs = np.linalg.solve(L.legvander(x, n - 1), np.eye(n))
-    S = L.legval(x, L.legint(coeffs, lbnd=-1.0, axis=0)).T  # int_{-1}^{x_j} in x
-    g, dg = sausage_map(x, d)
-    return (g + 1.0) / 2.0, w * dg / 2.0, S * (dg / 2.0)[None, :]
+    x, w, S = _gauss_legendre_mp(n)
+    with mpmath.workdps(DIGITS):
+        mapped = [_sausage_mp(xk, d) for xk in x]
+        sigma = [(g + 1) / 2 for g, _ in mapped]
+        weights = [wk * dg / 2 for wk, (_, dg) in zip(w, mapped)]
+        S_sigma = [[S[j][k] * mapped[k][1] / 2 for k in range(n)] for j in range(n)]
+    return _to_float(sigma), _to_float(weights), _to_float(S_sigma)

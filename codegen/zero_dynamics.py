@@ -26,6 +26,7 @@ All of it is plain CasADi expressions that emit as C.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import cache
 from math import comb
 
@@ -148,10 +149,9 @@ def chain_constants(p: ModelParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     q = ca.SX.sym("q", 5)
     com_y = ca.vertcat(*[com[1] for com in kinematics.link_coms(q, p)])
     A = np.array(ca.Function("a", [q], [ca.jacobian(com_y, q)])(np.zeros(5)))
-    m = np.array(kinematics.link_masses(p))
-    c = A.T @ np.diag(m) @ A
-    d = np.diag(c) + np.array(kinematics.link_inertias(p))
-    g = p.gravity * (m @ A)
+    c, d, g = _exact_chain_sums(
+        A, kinematics.link_masses(p), kinematics.link_inertias(p), p.gravity
+    )
     calls = model_calls(p)
     rng = np.random.default_rng(0)
     for _ in range(8):
@@ -165,6 +165,22 @@ def chain_constants(p: ModelParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]
             1.0, abs(g_ref)
         ):
             raise AssertionError("chain_constants do not reproduce 1^T D v and 1^T G")
+    return c, d, g
+
+
+def _exact_chain_sums(A: np.ndarray, masses, inertias, gravity: float):
+    """c = A^T diag(m) A, d = diag(c) + I, g = g_0 m^T A, each entry summed exactly (rationals)
+    and rounded once, so the emitted constants do not depend on the BLAS kernel."""
+    F = [[Fraction(float(v)) for v in row] for row in A]
+    m = [Fraction(float(v)) for v in masses]
+    n_links, n = len(F), len(F[0])
+    c_exact = [
+        [sum(F[i][k] * m[i] * F[i][l] for i in range(n_links)) for l in range(n)] for k in range(n)
+    ]
+    c = np.array([[float(v) for v in row] for row in c_exact])
+    d = np.array([float(c_exact[k][k] + Fraction(float(inertias[k]))) for k in range(n)])
+    g0 = Fraction(float(gravity))
+    g = np.array([float(g0 * sum(m[i] * F[i][k] for i in range(n_links))) for k in range(n)])
     return c, d, g
 
 
@@ -209,17 +225,22 @@ def _xi_plus_function(p: ModelParams) -> ca.Function:
 
 
 def bernstein_matrices(M: int, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """((M+1) x n, (M+1) x n): Bernstein basis of degree M and its d/ds at the nodes sigma."""
-    sigma = np.asarray(sigma, dtype=float)
+    """((M+1) x n, (M+1) x n): Bernstein basis b_k = C(M, k) s^k (1 - s)^(M-k) of degree M and
+    its d/ds = M (b^{M-1}_{k-1} - b^{M-1}_k) at the nodes sigma, each entry exact in rationals
+    and rounded once (numpy's vectorized power is not the same in the last bit on every CPU)."""
+    s = [Fraction(float(v)) for v in np.asarray(sigma, dtype=float)]
 
-    def basis(n: int) -> np.ndarray:
-        return np.array([comb(n, k) * sigma**k * (1 - sigma) ** (n - k) for k in range(n + 1)])
+    def basis(n: int, k: int, x: Fraction) -> Fraction:
+        return comb(n, k) * x**k * (1 - x) ** (n - k) if 0 <= k <= n else Fraction(0)
 
-    lower = basis(M - 1)
-    d = np.zeros((M + 1, sigma.size))
-    d[1:] += M * lower
-    d[:-1] -= M * lower
-    return basis(M), d
+    B = np.array([[float(basis(M, k, x)) for x in s] for k in range(M + 1)])
+    dB = np.array(
+        [
+            [float(M * (basis(M - 1, k - 1, x) - basis(M - 1, k, x))) for x in s]
+            for k in range(M + 1)
+        ]
+    )
+    return B, dB
 
 
 def _dot(constants, terms):

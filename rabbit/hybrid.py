@@ -275,6 +275,7 @@ def post_impact_orbit_state(library: Library, beta) -> tuple[np.ndarray, np.ndar
     dphi = np.concatenate([[1.0], M * (beta[:, 1] - beta[:, 0]) / (theta_minus - theta_plus)])
     hzd = library[f"rabbit_gait_m{M}_hzd"](beta)
     delta2, zeta_minus = float(hzd[3][0]), float(hzd[4][0])
-    inertia = float(np.ones(5) @ library["rabbit_mass_matrix"](q)[0] @ dphi)
+    D = np.asarray(library["rabbit_mass_matrix"](q)[0], dtype=float)
+    inertia = math.fsum((D * dphi[None, :]).ravel())  # exactly rounded: no BLAS kernel
     theta_dot = math.sqrt(2.0 * delta2 * zeta_minus) / inertia
     return q, dphi * theta_dot

@@ -33,7 +33,7 @@ from rabbit._library import load_library
 from rabbit.gait import GAITS_DIR, Gait
 from rabbit_codegen import characterization
 from rabbit_codegen import zero_dynamics as zd
-from rabbit_codegen.quadrature import mapped_gauss
+from rabbit_codegen.quadrature import integration_matrix, lobatto_nodes, mapped_gauss
 
 GAITS = ("paper", "low-torque")
 SIM_RTOL = 1e-6  # F against the simulated per-step speed (relative)
@@ -264,6 +264,20 @@ def test_mapped_gauss_rule():
     sigma, w, S = mapped_gauss(n, 1)
     for k in range(n):
         np.testing.assert_allclose(S @ sigma**k, sigma ** (k + 1) / (k + 1), atol=1e-13)
+
+
+def test_lobatto_integration_matrix_is_exact_to_its_degree():
+    """(S sigma^k)_j = sigma_j^(k+1) / (k + 1) for k <= N, and the last row holds the
+    Clenshaw-Curtis weights: positive, summing to 1, symmetric."""
+    for N in (8, 32, zd.MARGIN_NODES):
+        sigma, S = lobatto_nodes(N), integration_matrix(N)
+        assert sigma[0] == 0.0 and sigma[-1] == 1.0 and np.all(np.diff(sigma) > 0)
+        assert np.all(S[0] == 0.0)
+        for k in (0, 1, 2, N // 2, N):
+            np.testing.assert_allclose(S @ sigma**k, sigma ** (k + 1) / (k + 1), atol=1e-14)
+        w = S[-1]
+        assert np.all(w > 0) and abs(w.sum() - 1.0) < 1e-15
+        np.testing.assert_allclose(w, w[::-1], rtol=1e-14)
 
 
 def test_core_is_exact_under_degree_elevation(model):

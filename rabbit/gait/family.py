@@ -8,7 +8,8 @@ A family is a list of members, impact-invariant gaits optimized at a ladder of s
          interior columns beta_2..beta_{M-1})
 
 which keeps the pre-impact pose on the guard for any value. The chart is interpolated
-through the members by a natural cubic spline (C^2) with the member speeds as knots, so the
+through the members by a natural cubic spline (C^2, rabbit.gait.spline: solved without
+LAPACK, so its coefficients are the same on every machine) with the member speeds as knots, so the
 knob `pace` is in m/s and F(pace) = pace at every member. (A shape-preserving PCHIP was
 tried first: it flattens the chart at every local extremum of a component, which put a dip
 dF/dpace = 0.11 at the 1.75 m/s member; the pseudo-inverse of eq. 30 then moved the pace ten
@@ -28,10 +29,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .._library import Library, load_library
 from .single import Gait, Limits
+from .spline import natural_cubic_spline
 
 FAMILY_KNOBS = ("pace", "torso", "step_length")
 
@@ -94,7 +95,7 @@ class GaitFamily:
             raise ValueError("family members bend their knees in different directions")
         self.knees = knees[0]
         self.charts = np.array(charts)
-        self._interp = CubicSpline(self.speeds, self.charts, axis=0, bc_type="natural")
+        self._interp = natural_cubic_spline(self.speeds, self.charts)
         self._slope = self._interp.derivative()
         self.nominal_speed = float(np.clip(nominal_speed, self.speeds[0], self.speeds[-1]))
 
