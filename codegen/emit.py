@@ -196,6 +196,12 @@ def _declaration(e: Emitted) -> list[str]:
     doc.append(" * Returns 0 on success. */")
     macros = [f"#define {upper}_SZ_{k[3:].upper()} {v}" for k, v in sizes.items()]
     macros += [f"#define {upper}_N_IN {len(e.inputs)}", f"#define {upper}_N_OUT {len(e.outputs)}"]
+    for kind, ports in (("inputs", e.inputs), ("outputs", e.outputs)):
+        names = [p.name.upper() for p in ports]
+        if len(set(names)) != len(names) or not all(n.isidentifier() for n in names):
+            raise ValueError(f"{e.name}: {kind} {names} do not make distinct C macro names")
+    macros += [f"#define {upper}_ARG_{p.name.upper()} {i}" for i, p in enumerate(e.inputs)]
+    macros += [f"#define {upper}_RES_{p.name.upper()} {i}" for i, p in enumerate(e.outputs)]
     return [
         *doc,
         *macros,

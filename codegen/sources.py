@@ -1,7 +1,10 @@
 """The codegen modules whose text determines the generated C (hashed into the manifest).
 
 A module that build_modules() imports must be listed here (tests/test_codegen_reproducible
-checks it); files not listed (e.g. work in progress) do not invalidate generated/.
+checks it); files not listed (e.g. work in progress) do not invalidate generated/. The
+hand-written closed-loop core (core/ of the repository) is a source of its own, not an
+input of the generator: editing it needs no regeneration (rabbit._native hashes it into the
+build of the library instead).
 """
 
 from __future__ import annotations
@@ -10,10 +13,6 @@ import hashlib
 from pathlib import Path
 
 CODEGEN_DIR = Path(__file__).resolve().parent
-CORE_DIR = CODEGEN_DIR / "core"
-CORE_FILES = ("rabbit_walk.c", "rabbit_walk.h")
-"""The hand-written C core (the closed loop), copied verbatim into generated/ beside the
-generated kernels and hashed here like a generator module."""
 
 GENERATOR_MODULES = (
     "bezier",
@@ -44,6 +43,4 @@ def codegen_sources_hash() -> str:
     for name in sorted(GENERATOR_MODULES):
         path = CODEGEN_DIR / f"{name}.py"
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    for name in CORE_FILES:
-        h.update(b"core/" + name.encode() + b"\0" + (CORE_DIR / name).read_bytes() + b"\0")
     return h.hexdigest()

@@ -15,7 +15,6 @@ from .controller import N_GAINS, N_OPTS, N_STATE, N_SUBSTEPS_MAX
 from .emit import CModule
 from .gait_functions import FAMILY_DEGREES, beta_layout_doc
 from .params import ModelParams, codegen_sources_hash
-from .sources import CORE_DIR, CORE_FILES
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -60,8 +59,6 @@ def render(modules: list[CModule], p: ModelParams) -> dict[str, str]:
         for e in mod.functions:
             functions[e.name] = e.manifest_entry(f"{mod.name}.c")
     texts[f"{UMBRELLA}.h"] = _umbrella_header(modules, p, codegen_hash)
-    for name in CORE_FILES:
-        texts[name] = (CORE_DIR / name).read_text(encoding="utf-8")
     texts["Makefile"] = _makefile(modules, p, codegen_hash)
     texts["CMakeLists.txt"] = _cmakelists(modules, p, codegen_hash)
     manifest = {
@@ -121,7 +118,9 @@ _API_DOC = """\
  *   The caller owns all memory: arg must have F_SZ_ARG entries and res F_SZ_RES entries
  *   (MORE than the number of ports: the entries beyond them are scratch space), iw
  *   F_SZ_IW long long ints and w F_SZ_W doubles, where F is the function's name in upper
- *   case (e.g. RABBIT_MASS_MATRIX_SZ_W); F_N_IN and F_N_OUT count the ports. The SZ_*
+ *   case (e.g. RABBIT_MASS_MATRIX_SZ_W); F_N_IN and F_N_OUT count the ports, and
+ *   F_ARG_<NAME> and F_RES_<NAME> give the index of each port by its name in upper case
+ *   (e.g. res[RABBIT_GAIT_M5_HZD_RES_STEP_TIME]): use them, not positions. The SZ_*
  *   macros are upper bounds; f_work() reports what this C needs, which may be less (the
  *   scalar functions keep their temporaries on the C stack instead). RABBIT_SZ_*_MAX
  *   below bound every function, so one set of work arrays serves all of them. A
@@ -269,7 +268,12 @@ def _umbrella_header(modules: list[CModule], p: ModelParams, codegen_hash: str) 
 
 
 def _sources(modules: list[CModule]) -> list[str]:
-    return [f"{mod.name}.c" for mod in modules] + [n for n in CORE_FILES if n.endswith(".c")]
+    return [f"{mod.name}.c" for mod in modules]
+
+
+CORE_GLOB = "rabbit_walk*.c"
+"""The closed-loop core's sources in the core folder (hand-written, not generated: the build
+files find them by this pattern, so adding or editing a unit needs no regeneration)."""
 
 
 def _makefile(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:
@@ -283,10 +287,13 @@ def _makefile(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:
             "#   make static | shared one of them",
             "#   make BUILD=DIR       build elsewhere (the sources here are only read)",
             "#   make CFLAGS='-O3 -march=native'   other flags (default below)",
+            "#   make CORE=DIR        the closed-loop core elsewhere (default ../core)",
             "#",
-            "# The objects are compiled once, position independent, and go into both",
-            "# libraries. The shared library is linked -Wl,-Bsymbolic so that a generated",
-            "# name can never resolve to another library's symbol (SHLIB_LDFLAGS).",
+            "# The library is these generated kernels plus the hand-written closed-loop core",
+            f"# ($(CORE)/{CORE_GLOB}, found by pattern: editing the core needs no",
+            "# regeneration). The objects are compiled once, position independent, and go",
+            "# into both libraries. The shared library is linked -Wl,-Bsymbolic so that a",
+            "# generated name can never resolve to another library's symbol (SHLIB_LDFLAGS).",
             "",
             "CC ?= cc",
             "AR ?= ar",
@@ -297,9 +304,14 @@ def _makefile(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:
             "SHLIB_LDFLAGS ?= -shared",
             "endif",
             "BUILD ?= build",
+            "CORE ?= ../core",
             "",
             f"SRCS := {srcs}",
-            "OBJS := $(SRCS:%.c=$(BUILD)/%.o)",
+            f"CORE_SRCS := $(notdir $(wildcard $(CORE)/{CORE_GLOB}))",
+            "ifeq ($(strip $(CORE_SRCS)),)",
+            f"$(error no closed-loop core ($(CORE)/{CORE_GLOB}): give CORE=DIR)",
+            "endif",
+            "OBJS := $(SRCS:%.c=$(BUILD)/%.o) $(CORE_SRCS:%.c=$(BUILD)/%.o)",
             "",
             ".PHONY: all static shared clean",
             "",
@@ -312,6 +324,9 @@ def _makefile(modules: list[CModule], p: ModelParams, codegen_hash: str) -> str:
             "",
             "$(BUILD)/%.o: %.c | $(BUILD)",
             "\t$(CC) $(CPPFLAGS) $(CFLAGS) -fPIC -c $< -o $@",
+            "",
+            "$(BUILD)/%.o: $(CORE)/%.c $(wildcard $(CORE)/*.h) rabbit.h | $(BUILD)",
+            "\t$(CC) -I. -I$(CORE) $(CPPFLAGS) $(CFLAGS) -fPIC -c $< -o $@",
             "",
             "$(BUILD)/librabbit.a: $(OBJS)",
             "\trm -f $@",
@@ -340,16 +355,27 @@ def _cmakelists(modules: list[CModule], p: ModelParams, codegen_hash: str) -> st
             "cmake_minimum_required(VERSION 3.13)",
             "project(rabbit LANGUAGES C)",
             "",
-            f"add_library(rabbit_objects OBJECT {srcs})",
+            "# The hand-written closed-loop core (found by pattern: no regeneration needed).",
+            'set(RABBIT_CORE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../core" CACHE PATH',
+            '  "folder of the closed-loop core (rabbit_walk*.c, rabbit_walk*.h)")',
+            f'file(GLOB RABBIT_CORE_SOURCES CONFIGURE_DEPENDS "${{RABBIT_CORE_DIR}}/{CORE_GLOB}")',
+            "if(NOT RABBIT_CORE_SOURCES)",
+            '  message(FATAL_ERROR "no closed-loop core in ${RABBIT_CORE_DIR}: set it")',
+            "endif()",
+            "",
+            f"add_library(rabbit_objects OBJECT {srcs} ${{RABBIT_CORE_SOURCES}})",
             "set_target_properties(rabbit_objects PROPERTIES",
             "  C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF",
             "  POSITION_INDEPENDENT_CODE ON)",
+            "target_include_directories(rabbit_objects PRIVATE",
+            "  ${CMAKE_CURRENT_SOURCE_DIR} ${RABBIT_CORE_DIR})",
             "",
             "add_library(rabbit_static STATIC $<TARGET_OBJECTS:rabbit_objects>)",
             "add_library(rabbit_shared SHARED $<TARGET_OBJECTS:rabbit_objects>)",
             "foreach(target rabbit_static rabbit_shared)",
             "  set_target_properties(${target} PROPERTIES OUTPUT_NAME rabbit)",
-            "  target_include_directories(${target} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})",
+            "  target_include_directories(${target} PUBLIC",
+            "    ${CMAKE_CURRENT_SOURCE_DIR} ${RABBIT_CORE_DIR})",
             "  find_library(RABBIT_LIBM m)",
             "  if(RABBIT_LIBM)",
             "    target_link_libraries(${target} PUBLIC ${RABBIT_LIBM})",

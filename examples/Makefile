@@ -2,6 +2,7 @@
 #
 #   make                      builds ../generated (static library) and the programs in build/
 #   make RABBIT=DIR           the generated code elsewhere (a copy of generated/)
+#   make CORE=DIR             the closed-loop core elsewhere (a copy of core/)
 #   make CFLAGS='-O2 -g'      other flags (passed on to the library build too)
 #
 #   build/walker RUN_FILE               the closed loop of a scenario, one line a step
@@ -13,6 +14,7 @@
 CC ?= cc
 CFLAGS ?= -O2 -std=c99 -Wall -Wextra -pedantic
 RABBIT ?= ../generated
+CORE ?= ../core
 LIBRABBIT ?= $(RABBIT)/build/librabbit.a
 BIN ?= build
 
@@ -23,13 +25,13 @@ PROGRAMS := walker two_walkers timing
 all: $(PROGRAMS:%=$(BIN)/%)
 
 $(LIBRABBIT): FORCE
-	$(MAKE) -C $(RABBIT) static
+	$(MAKE) -C $(RABBIT) static CORE=$(abspath $(CORE))
 
 $(BIN):
 	mkdir -p $(BIN)
 
-$(BIN)/%.o: %.c run_file.h $(RABBIT)/rabbit.h $(RABBIT)/rabbit_walk.h | $(BIN)
-	$(CC) $(CPPFLAGS) $(CFLAGS) -I$(RABBIT) -c $< -o $@
+$(BIN)/%.o: %.c run_file.h $(RABBIT)/rabbit.h $(wildcard $(CORE)/*.h) | $(BIN)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -I$(RABBIT) -I$(CORE) -c $< -o $@
 
 $(BIN)/%: $(BIN)/%.o $(BIN)/run_file.o $(LIBRABBIT)
 	$(CC) $(CFLAGS) $(LDFLAGS) -o $@ $< $(BIN)/run_file.o $(LIBRABBIT) -lm

@@ -50,6 +50,21 @@ def ports(entries: list[dict]) -> list[PortSpec]:
     return [PortSpec(e["name"], e["rows"], e["cols"]) for e in entries]
 
 
+def output_index(fn, name: str) -> int:
+    """Index of fn's output `name`: the position the generated header names
+    F_RES_<NAME> (both come from the manifest's port list), so callers pick outputs by
+    name, not by position."""
+    for i, spec in enumerate(fn.outputs):
+        if spec.name == name:
+            return i
+    raise KeyError(f"{fn.name} has no output {name!r}; outputs: {[s.name for s in fn.outputs]}")
+
+
+def named(fn, result: tuple, *names: str) -> tuple:
+    """The outputs `names` of fn's result tuple, by port name."""
+    return tuple(result[output_index(fn, n)] for n in names)
+
+
 def _prepare(fname: str, spec: PortSpec, value) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     if a.size != spec.size:

@@ -1,6 +1,10 @@
-"""Compile the generated C into one shared library, cached by content hash.
+"""Compile the generated C and the closed-loop core into one shared library, cached by
+content hash.
 
-The library is rebuilt only when the C sources, the compiler or the flags change; builds are
+The library is the generated kernels of one model (a generated folder, verified by its
+manifest) plus the hand-written closed-loop core (`_paths.core_dir()`, one copy for every
+model: editing it rebuilds the library and needs no regeneration). It is rebuilt only when
+the C sources, the compiler or the flags change; builds are
 written to a temporary file and renamed into place, so concurrent processes never see a
 half-written library. Symbols are bound inside the library (-Wl,-Bsymbolic) so that a
 generated name can never resolve to a libc function.
@@ -16,6 +20,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from . import _paths
 
 log = logging.getLogger("rabbit")
 
@@ -42,31 +48,47 @@ def find_compiler() -> str | None:
     return None
 
 
-def sources(gen_dir: Path) -> list[Path]:
-    return sorted(gen_dir.glob("rabbit_*.c"))
+CORE_GLOB = "rabbit_walk*"
+"""The closed-loop core's files in the core folder (.c units, .h headers)."""
 
 
-def library_hash(gen_dir: Path, compiler: str) -> str:
+def core_sources(core: Path | None = None) -> list[Path]:
+    """The closed-loop core's C units."""
+    return sorted((core or _paths.core_dir()).glob(f"{CORE_GLOB}.c"))
+
+
+def sources(gen_dir: Path, core: Path | None = None) -> list[Path]:
+    """The generated kernels of gen_dir, then the closed-loop core's units."""
+    return sorted(gen_dir.glob("rabbit_*.c")) + core_sources(core)
+
+
+def library_hash(gen_dir: Path, compiler: str, core: Path | None = None) -> str:
+    core = core or _paths.core_dir()
     h = hashlib.sha256()
     h.update(compiler.encode() + b"\0" + " ".join(CFLAGS).encode() + b"\0")
-    for path in sources(gen_dir) + sorted(gen_dir.glob("rabbit_*.h")):
+    headers = sorted(gen_dir.glob("rabbit_*.h")) + sorted(core.glob(f"{CORE_GLOB}.h"))
+    for path in sources(gen_dir, core) + headers:
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:24]
 
 
 def build_library(gen_dir: Path, cache: Path, compiler: str, *, verbose: bool = True) -> Path:
     """Path of the shared library for gen_dir's C, compiling it if it is not cached."""
-    srcs = sources(gen_dir)
-    if not srcs:
+    core = _paths.core_dir()
+    if not sorted(gen_dir.glob("rabbit_*.c")):
         raise BuildError(f"no rabbit_*.c files in {gen_dir}: run `make generate`")
-    target_dir = cache / "lib" / library_hash(gen_dir, compiler)
+    if not core_sources(core):
+        raise BuildError(f"no closed-loop core ({CORE_GLOB}.c) in {core}")
+    srcs = sources(gen_dir, core)
+    target_dir = cache / "lib" / library_hash(gen_dir, compiler, core)
     suffix = ".dylib" if sys.platform == "darwin" else ".so"
     target = target_dir / f"librabbit{suffix}"
     if target.exists():
         return target
     if verbose:
         log.info("compiling generated C from %s (once; cached in %s)", gen_dir, target_dir)
-    proc = compile_into(target, [compiler, *CFLAGS], [*map(str, srcs), "-lm"])
+    includes = [f"-I{gen_dir}", f"-I{core}"]  # the core includes the generated rabbit.h
+    proc = compile_into(target, [compiler, *CFLAGS, *includes], [*map(str, srcs), "-lm"])
     if proc.returncode != 0:
         raise BuildError(
             f"compiling the generated C failed (exit {proc.returncode}):\n  {' '.join(proc.args)}\n"

@@ -1,4 +1,5 @@
-"""Where the runtime finds generated code and keeps its build cache (overridable by env)."""
+"""Where the runtime finds the generated code and the closed-loop core, and keeps its build
+cache (overridable by env)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,23 @@ def generated_dir() -> Path:
     import importlib.util
 
     spec = importlib.util.find_spec("rabbit_generated")
+    if spec is not None and spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    return repo
+
+
+def core_dir() -> Path:
+    """RABBIT_CORE_DIR, else the repository's core/ (the hand-written closed-loop core, a
+    source of its own beside the generated kernels), else (an installed wheel) its copy
+    shipped as the data package `rabbit_core`."""
+    if "RABBIT_CORE_DIR" in os.environ:
+        return Path(os.environ["RABBIT_CORE_DIR"])
+    repo = REPO_ROOT / "core"
+    if (repo / "rabbit_walk.h").is_file():
+        return repo
+    import importlib.util
+
+    spec = importlib.util.find_spec("rabbit_core")
     if spec is not None and spec.submodule_search_locations:
         return Path(next(iter(spec.submodule_search_locations)))
     return repo

@@ -35,12 +35,14 @@ and StepRecord.slip_ticks / impact_slip count the violations.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ._binding import named
 from ._library import Library, load_library
 from .sim.options import CONTACT_MODES, N_SUBSTEPS_MAX, PAPER_GAINS, FLBSGains, HybridOptions
 from .sim.records import (
@@ -88,6 +90,13 @@ class _Monitor:
     dy: np.ndarray
     S_L: np.ndarray
     V_L: float
+
+
+def _monitor_of(fn, out: tuple) -> _Monitor:
+    """The monitor outputs of a step or monitor call, by port name."""
+    names = [f.name for f in dataclasses.fields(_Monitor)]
+    values = named(fn, out, *names)
+    return _Monitor(*values[:-1], float(values[-1][0]))
 
 
 class HybridSimulator:
@@ -157,13 +166,14 @@ class HybridSimulator:
             _or_zeros(tau_dist, (4,)),
             self._opts,
         )
-        return _Monitor(*out[:7], float(out[7][0]))
+        return _monitor_of(self._monitor, out)
 
     def integrate(self, x, beta, dbeta, tau_dist, duration: float, substeps: int | None = None):
         """One C call: (x, beta, monitor) at t + duration, RK4 with h = duration / substeps."""
         n = self.options.substeps if substeps is None else substeps
         out = self._step(x, beta, dbeta, self._gains, tau_dist, self._opts, duration, n)
-        return out[0], out[1], _Monitor(*out[3:10], float(out[10][0]))
+        x_next, beta_next = named(self._step, out, "x_next", "beta_next")
+        return x_next, beta_next, _monitor_of(self._step, out)
 
     def locate_impact(self, x, beta, dbeta, tau_dist, dt: float, g0: float) -> float:
         """s* in (0, dt] with foot_y(x(t + s*)) = 0: the C core's Brent's method (the
@@ -274,7 +284,8 @@ def post_impact_orbit_state(library: Library, beta) -> tuple[np.ndarray, np.ndar
     q = np.concatenate([[theta_plus], beta[:, 0]])
     dphi = np.concatenate([[1.0], M * (beta[:, 1] - beta[:, 0]) / (theta_minus - theta_plus)])
     hzd = library[f"rabbit_gait_m{M}_hzd"](beta)
-    delta2, zeta_minus = float(hzd[3][0]), float(hzd[4][0])
+    fn = library[f"rabbit_gait_m{M}_hzd"]
+    delta2, zeta_minus = (float(v[0]) for v in named(fn, hzd, "delta2", "zeta_minus"))
     D = np.asarray(library["rabbit_mass_matrix"](q)[0], dtype=float)
     inertia = math.fsum((D * dphi[None, :]).ravel())  # exactly rounded: no BLAS kernel
     theta_dot = math.sqrt(2.0 * delta2 * zeta_minus) / inertia

@@ -1,11 +1,11 @@
 """Shared fixtures and an independent numpy re-implementation of the SPEC's kinematics.
 
 Isolation: the whole session builds into a temporary cache (RABBIT_CACHE_DIR), reads the
-repository's generated/ (RABBIT_GENERATED_DIR unset) and finds the compiler as a user would
-(RABBIT_CC unset), so no test writes into the repository or the user's ~/.cache. A test that
-changes any RABBIT_* variable does it through `monkeypatch` and the `fresh_library_cache`
-fixture, which waits for background builds, empties rabbit._library._CACHE before the
-test and restores it after.
+repository's generated/ and core/ (RABBIT_GENERATED_DIR, RABBIT_CORE_DIR unset) and finds
+the compiler as a user would (RABBIT_CC unset), so no test writes into the repository or
+the user's ~/.cache. A test that changes any RABBIT_* variable does it through
+`monkeypatch` and the `fresh_library_cache` fixture, which waits for background builds,
+empties rabbit._library._CACHE before the test and restores it after.
 
 The numpy helpers below are written from SPEC section 3 alone (not from codegen/): every
 point of the robot is a linear combination of the link directions
@@ -28,7 +28,7 @@ from rabbit import _library
 REPO_ROOT = Path(__file__).resolve().parent.parent
 GENERATED_DIR = REPO_ROOT / "generated"
 MODELS_DIR = REPO_ROOT / "rabbit" / "models"
-ENV_VARS = ("RABBIT_CACHE_DIR", "RABBIT_GENERATED_DIR", "RABBIT_CC")
+ENV_VARS = ("RABBIT_CACHE_DIR", "RABBIT_GENERATED_DIR", "RABBIT_CORE_DIR", "RABBIT_CC")
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -38,6 +38,7 @@ def isolated_environment(tmp_path_factory):
     cache = tmp_path_factory.mktemp("rabbit-cache")
     os.environ["RABBIT_CACHE_DIR"] = str(cache)
     os.environ.pop("RABBIT_GENERATED_DIR", None)
+    os.environ.pop("RABBIT_CORE_DIR", None)
     os.environ.pop("RABBIT_CC", None)
     _library._CACHE.clear()
     yield cache

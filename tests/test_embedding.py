@@ -70,11 +70,13 @@ def _run(cmd, **kw) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def build(tmp_path_factory) -> Build:
-    """Copies of generated/ and examples/ (nothing else), built with make, warnings = errors."""
+    """Copies of generated/, core/ and examples/ (nothing else), built with make, warnings =
+    errors."""
     root = tmp_path_factory.mktemp("embedding")
     gen, ex = root / "generated", root / "examples"
     ignore = shutil.ignore_patterns("build")
     shutil.copytree(GENERATED_DIR, gen, ignore=ignore)
+    shutil.copytree(REPO_ROOT / "core", root / "core", ignore=ignore)
     shutil.copytree(REPO_ROOT / "examples", ex, ignore=ignore)
     log = []
     for cmd in (

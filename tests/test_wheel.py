@@ -1,6 +1,6 @@
 """A built wheel works on its own: it ships generated/ (sources, headers, manifest) as the data
-package rabbit_generated and the C core's sources, runs a scenario without regenerating
-anything, and installs the `rabbit` command."""
+package rabbit_generated and the C core's sources (core/) as rabbit_core, runs a scenario
+without regenerating anything, and installs the `rabbit` command."""
 
 from __future__ import annotations
 
@@ -45,15 +45,23 @@ def _run(target: Path, args: list[str], cwd: Path) -> subprocess.CompletedProces
 
 def test_the_wheel_ships_generated_code_and_runs_without_regenerating(installed, tmp_path):
     gen = installed / "rabbit_generated"
-    for name in ("manifest.json", "rabbit.h", "rabbit_walk.c", "rabbit_gait.c", "Makefile"):
+    for name in ("manifest.json", "rabbit.h", "rabbit_gait.c", "Makefile", "CMakeLists.txt"):
         assert (gen / name).is_file(), name
-    assert (installed / "rabbit_codegen" / "core" / "rabbit_walk.c").is_file()
+    core = installed / "rabbit_core"  # the closed-loop core: one copy, beside the kernels
+    repo_core = sorted(p.name for p in (REPO_ROOT / "core").glob("rabbit_walk*.[ch]"))
+    assert repo_core and sorted(p.name for p in core.glob("rabbit_walk*.[ch]")) == repo_core
+    assert not list(gen.glob("rabbit_walk*"))
+    assert not (installed / "rabbit_codegen" / "core").exists()
     assert (installed / "rabbit" / "_fastcall.c").is_file()  # the forward-dynamics extension
-    code = "import rabbit, rabbit._paths as p; print(rabbit.__file__); print(p.generated_dir())"
+    code = (
+        "import rabbit, rabbit._paths as p; print(rabbit.__file__); print(p.generated_dir()); "
+        "print(p.core_dir())"
+    )
     where = _run(installed, [sys.executable, "-c", code], tmp_path)
     assert where.returncode == 0, where.stderr
-    module, gen_dir = where.stdout.split()
+    module, gen_dir, core_dir = where.stdout.split()
     assert Path(module).is_relative_to(installed) and Path(gen_dir) == gen
+    assert Path(core_dir) == core
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "rabbit.simulate", "--scenario", "paper-step", "--steps", "3"]
     proc = _run(installed, [*cmd, "--out", str(out), "--no-figures"], tmp_path)
