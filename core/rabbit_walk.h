@@ -1,8 +1,9 @@
 /* rabbit_walk.h -- the closed loop of RABBIT in C: one walker = one robot + its controller.
  *
  * Hand-written C core beside the generated kernels (as acados keeps a C core beside its
- * generated model functions). codegen copies it verbatim into generated/ and hashes it
- * into manifest.json; it is built into the same librabbit. Strict C99, no globals: all
+ * generated model functions): a source of its own (core/ of the repository), not generated
+ * and not hashed into the kernels' manifest, built with the kernels into one librabbit. Its
+ * units, one concern each, are listed in rabbit_walk_internal.h. Strict C99, no globals: all
  * state of a walker lives in one rabbit_walk struct, so any number of walkers run side by
  * side (interleaved or one per thread). Python (rabbit.walk) drives this same code.
  *
@@ -62,8 +63,6 @@
 #include <stddef.h>
 
 #include "rabbit.h"
-
-#define RABBIT_WALK_VERSION 1
 
 #define RABBIT_WALK_NB_MAX RABBIT_N_BETA(RABBIT_M_MAX) /* doubles in beta, largest M */
 #define RABBIT_WALK_NK 3            /* knob vector size (2 for a single gait) */
@@ -240,11 +239,6 @@ typedef struct {
 typedef int (*rabbit_walk_fn)(const double** arg, double** res, long long int* iw, double* w,
                               int mem);
 
-typedef struct {
-  rabbit_walk_fn step, step1, du, u_io, monitor, hzd, speed, margins, speed_char, characterize,
-      family, family_beta;
-} rabbit_walk_api;
-
 /* A plant whose dynamics differ from the controller's model (model mismatch): the model
  * functions of another generated library of the same codegen (the same signatures and work
  * sizes), e.g. the robot with a heavier torso. NULL members: the controller's own.
@@ -266,6 +260,29 @@ typedef struct {
  * the plant's dynamics, contact force, swing foot and hip, the start's mass matrix). */
 #define RABBIT_WALK_N_CALLS 12
 
+/* The generated functions a walker calls, one slot each (rabbit_walk_model.fn). */
+enum {
+  RABBIT_WALK_FN_STEP,             /* rabbit_control_m<M>_step */
+  RABBIT_WALK_FN_STEP1,            /* rabbit_control_m<M>_step1 (one substep) */
+  RABBIT_WALK_FN_DU,               /* rabbit_control_m<M>_du */
+  RABBIT_WALK_FN_U_IO,             /* rabbit_control_m<M>_u_io */
+  RABBIT_WALK_FN_MONITOR,          /* rabbit_control_m<M>_monitor */
+  RABBIT_WALK_FN_HZD,              /* rabbit_gait_m<M>_hzd */
+  RABBIT_WALK_FN_SPEED,            /* rabbit_gait_m<M>_speed */
+  RABBIT_WALK_FN_MARGINS,          /* rabbit_gait_m<M>_margins */
+  RABBIT_WALK_FN_SPEED_CHAR,       /* rabbit_gait_m<M>_speed_char */
+  RABBIT_WALK_FN_CHARACTERIZE,     /* rabbit_gait_m<M>_characterize */
+  RABBIT_WALK_FN_FAMILY,           /* rabbit_gait_m<M>_family (NULL: none for this M) */
+  RABBIT_WALK_FN_FAMILY_BETA,      /* rabbit_gait_m<M>_family_beta */
+  RABBIT_WALK_FN_IMPACT_MAP,       /* the plant's impact map */
+  RABBIT_WALK_FN_FORWARD_DYNAMICS, /* the plant's forward dynamics */
+  RABBIT_WALK_FN_STANCE_FORCE,     /* the plant's stance reaction */
+  RABBIT_WALK_FN_SWING_FOOT,       /* the plant's swing foot */
+  RABBIT_WALK_FN_KINEMATICS,       /* the plant's points (hip) */
+  RABBIT_WALK_FN_MASS_MATRIX,      /* rabbit_mass_matrix (the start on the orbit) */
+  RABBIT_WALK_N_FN
+};
+
 typedef struct {
   double foot_p[2], foot_v[2], grf[2], hip[2], y[RABBIT_NU], dy[RABBIT_NU], S_L[RABBIT_NU];
   double V_L;
@@ -276,20 +293,24 @@ typedef struct {
   long slip_ticks;
 } rabbit_walk_stats;
 
+/* What a walker knows before it moves (as MuJoCo's mjModel): the validated configuration
+ * and what follows from it. Written by rabbit_walk_init (and the plant slots by
+ * rabbit_walk_set_plant, between runs), never while walking. */
 typedef struct {
-  rabbit_walk_config cfg;
-  rabbit_walk_api api;
-  rabbit_walk_plant plant;
+  rabbit_walk_config cfg;      /* the configuration, as validated by rabbit_walk_init */
+  rabbit_walk_fn fn[RABBIT_WALK_N_FN]; /* the generated functions of degree M and the plant */
+  const double* plant_params;  /* parametric plant: its link parameters (else NULL) */
   int has_plant;               /* the plant is another model (rabbit_walk_set_plant) */
-  double bias, F_closed;       /* measured feedback: estimate of F - v_walked; F at the
-                                * last step's close */
-  int has_F_closed;
-  double ff_pending;
-  int bias_known;              /* the bias has been updated once (the lag correction waits) */
-  double v_prev;               /* the walked speed of the step before the last */
-  int has_prev_walked;
-  int M, nb, nk, n_chart;
-  double gains[RABBIT_N_GAINS], opts[RABBIT_N_OPTS];
+  int M, nb, nk, n_chart;      /* degree, doubles in beta, knobs, family chart size */
+  int every;                   /* ticks per high-level update */
+  double period;               /* every * dt [s] */
+  double gains[RABBIT_N_GAINS], opts[RABBIT_N_OPTS]; /* the low level's gains, (eps, u_max) */
+  double alpha_nom[2];         /* nominal alpha1, alpha2 of eq. 28-30 */
+} rabbit_walk_model;
+
+/* What the loop changes (as MuJoCo's mjData): the robot, the low and high level, the
+ * critic, the current step and the fall. */
+typedef struct {
   /* ---- plant and low level */
   double t0;                   /* origin of the tick grid t0 + k dt */
   long k;                      /* ticks since t0 */
@@ -301,7 +322,6 @@ typedef struct {
   double t_step_start;
   long n_records;              /* steps closed since init */
   rabbit_walk_stats stats;
-  rabbit_walk_step pending;    /* the plant part of the last closed step */
   int sample_due;              /* the sample at t is not written yet */
   int awaiting;                /* external: RABBIT_WALK_UPDATE returned, not yet resumed */
   long ticks;                  /* control ticks run (counting partial ones) */
@@ -314,28 +334,40 @@ typedef struct {
   double kc[RABBIT_WALK_NK];   /* the law's knobs (beta_c of the paper) */
   double integral, speed, jac[RABBIT_WALK_NK];
   int saturated, pinned;
-  long saturation_events;
-  double alpha[2], alpha_nom[2];
-  double psi, e_prev, rate, dpsi;
+  double alpha[2];
+  double psi, e_prev, rate, dpsi; /* critic */
   int has_prev, u_psi;
   double sh_v1, sh_dv1, sh_v, sh_dv;   /* shaped demand */
   double ref_v, ref_dv;                /* limited reference */
   double kf[RABBIT_WALK_NK], dkf[RABBIT_WALK_NK]; /* knob follower */
   double k_cmd[RABBIT_WALK_NK], k_from[RABBIT_WALK_NK];
   double beta_now[RABBIT_WALK_NB_MAX];
-  double v_walked;
-  int has_walked, has_last;
-  double last_t, last_x, last_vx, last_t_start;
-  long hl_k;
-  int every;
-  double period, t_pred, lag;
+  double v_walked, v_prev;     /* walked speed of the last step and of the one before */
+  int has_walked, has_prev_walked, has_last;
+  double last_t, last_x, last_vx, last_t_start; /* swing foot at the last high-level tick */
+  long hl_k;                   /* ticks of the high level */
+  double t_pred, lag;          /* the gait's step time and zero-dynamics lag */
   int step_saturated, step_disturbed, step_out_of_range;
+  /* measured feedback: estimate of F - v_walked, F at the last step's close, pending
+   * feed-forward; bias_known: the bias has been updated once (the lag correction waits) */
+  double bias, F_closed, ff_pending;
+  int has_F_closed, bias_known;
   double log_psi, log_alpha[2], log_v_des, log_y_norm; /* this tick's controller values */
-  /* one set of work arrays for every generated call (the calls are sequential) */
+} rabbit_walk_data;
+
+/* One set of work arrays for every generated call (the calls are sequential). */
+typedef struct {
   const double* arg[RABBIT_SZ_ARG_MAX];
   double* res[RABBIT_SZ_RES_MAX];
   long long int iw[RABBIT_SZ_IW_MAX + 1];
   double w[RABBIT_SZ_W_MAX];
+} rabbit_walk_work;
+
+/* One walker: its model (fixed), its data (mutable) and its work arrays. */
+typedef struct {
+  rabbit_walk_model model;
+  rabbit_walk_data data;
+  rabbit_walk_work work;
 } rabbit_walk;
 
 /* The defaults of rabbit.scenario (paper gains, eps 0.1, dt 1 ms, the high-level and

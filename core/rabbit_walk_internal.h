@@ -1,0 +1,122 @@
+/* rabbit_walk_internal.h -- what the units of the closed-loop core share (not API).
+ *
+ * The core is split by concern, as MuJoCo splits its engine into engine_*.c:
+ *
+ *   rabbit_walk_dispatch.c   the generated functions of degree M: binding, calls, counting
+ *   rabbit_walk_plant.c      the plant: RK4 on another model, one tick's integration, the
+ *                            monitor, impact location (Brent) and the impact map
+ *   rabbit_walk_checks.c     contact and fall checks, the step statistics
+ *   rabbit_walk_knobs.c      low-level glue: knob maps, validity, u_io, the HZD fixed point
+ *   rabbit_walk_reference.c  reference shaping: filters, lead, tube, rate limit, window
+ *   rabbit_walk_law.c        eq. 28-30, the critic (eq. 31-32), the high level per tick and
+ *                            at a step's close
+ *   rabbit_walk_loop.c       the loop: rabbit_walk_run, _control, _touchdown, the step
+ *                            record, samples
+ *   rabbit_walk_start.c      start and state: init, the orbit start, set_state, getters
+ *   rabbit_walk_config.c     configuration: defaults, validation, field tables, names
+ *
+ * Functions shared between units carry the prefix rabbit_wi_ ("walk internal"): exported
+ * from the library (C99 has no other linkage between files) but not part of the API.
+ * rabbit_walk_model is only read here, except by rabbit_walk_init and _set_plant. */
+#ifndef RABBIT_WALK_INTERNAL_H
+#define RABBIT_WALK_INTERNAL_H
+
+#include <float.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "rabbit_walk.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+/* Port indices of the degree-generic functions, by name: RABBIT_WI_CTL(STEP_RES_FOOT_P) is
+ * RABBIT_CONTROL_M<M_MAX>_STEP_RES_FOOT_P (emitted by codegen). Every generated degree has
+ * the same ports (rabbit_walk_dispatch.c checks it at compile time). */
+#define RABBIT_WI_CAT_(a, b, c) a##b##c
+#define RABBIT_WI_CAT(a, b, c) RABBIT_WI_CAT_(a, b, c)
+#define RABBIT_WI_CTL(P) RABBIT_WI_CAT(RABBIT_CONTROL_M, RABBIT_M_MAX, _##P)
+#define RABBIT_WI_GAIT(P) RABBIT_WI_CAT(RABBIT_GAIT_M, RABBIT_M_MAX, _##P)
+
+/* ---- rabbit_walk_dispatch.c */
+/* Bind the generated functions of degree M (and the model's own plant): 0, or
+ * RABBIT_WALK_ERR_DEGREE when none were generated for M. */
+int rabbit_wi_bind(rabbit_walk_model* m, int M);
+/* Call the function in slot fn on the work arrays (counted); 0 or RABBIT_WALK_ERR_CALL. */
+int rabbit_wi_call(rabbit_walk* w, int fn);
+/* Null res[0 .. n - 1]: the outputs not asked for. */
+void rabbit_wi_clear_res(rabbit_walk* w, int n);
+
+/* ---- rabbit_walk_plant.c */
+/* The torque the plant applies for the controller's u: u clipped to +-torque_limit. */
+void rabbit_wi_applied_torque(const rabbit_walk_model* m, const double* u, double* applied);
+/* Integrate over h from x with (beta, dbeta, tau): x_next, beta_next and the monitor at
+ * x_next (beta_next, m may be NULL). */
+int rabbit_wi_integrate(rabbit_walk* w, const double* x, const double* beta,
+                        const double* dbeta, double h, double* x_next, double* beta_next,
+                        rabbit_walk_monitor* m);
+/* The monitor at x: the controller's errors; on another plant, its foot, reaction, hip. */
+int rabbit_wi_observe(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                      rabbit_walk_monitor* m);
+/* The plant's impact map at xm: x_plus (u re-initialized by u_io if cfg.reinit_u, with
+ * beta, dbeta), the impulse on the new stance foot and the lift-off velocity. */
+int rabbit_wi_impact_map(rabbit_walk* w, const double* xm, const double* beta,
+                         const double* dbeta, double* x_plus, double* impulse, double* liftoff);
+
+/* ---- rabbit_walk_checks.c */
+void rabbit_wi_stats_reset(rabbit_walk_stats* s);
+void rabbit_wi_stats_add(rabbit_walk* w, const double* u, const rabbit_walk_monitor* m);
+void rabbit_wi_set_fall(rabbit_walk* w, double t, int cause, const char* detail);
+int rabbit_wi_all_finite(const double* v, int n);
+/* The stance friction cone at m (counted; strict: a fall "slip", returns 1). */
+int rabbit_wi_stance_slip(rabbit_walk* w, const rabbit_walk_monitor* m, double t,
+                          const char* where);
+/* The impact impulse's cone: 1 when it is violated (mu > 0); strict: also a fall "slip". */
+int rabbit_wi_impact_slip(rabbit_walk* w, double t_imp, const double* impulse, int* fell);
+/* The fall criteria at the current sample (1 on a fall); contact: also the stance
+ * reaction's sign and cone (an external plant judges its real contact itself). */
+int rabbit_wi_check_fall(rabbit_walk* w, int contact);
+/* A configuration error: its explanation in fall_detail; returns RABBIT_WALK_ERR_CONFIG. */
+int rabbit_wi_config_error(rabbit_walk* w, const char* what);
+
+/* ---- rabbit_walk_knobs.c */
+int rabbit_wi_knob_beta(rabbit_walk* w, const double* k, double* beta);
+/* (pace, torso angle at impact, step length) of k (pace NaN for a single gait). */
+void rabbit_wi_knob_physical(const rabbit_walk* w, const double* k, double* phys);
+int rabbit_wi_u_io(rabbit_walk* w, const double* q, const double* dq, const double* beta,
+                   const double* dbeta, double* u);
+
+/* ---- rabbit_walk_reference.c */
+double rabbit_wi_clamp(double v, double lo, double hi);
+/* Exact step of v'' = wn^2 (target - v) - 2 wn v' over dt for a constant target. */
+void rabbit_wi_critically_damped(double* v, double* dv, double target, double wn, double dt);
+/* The shaped demand: two cascaded critically damped stages toward clamp(v_des). */
+void rabbit_wi_shaper_update(rabbit_walk* w, double v_des, double dv_des, double dt);
+/* The shaped demand led by `lead` seconds, clamped to the reachable range. */
+void rabbit_wi_shaper_led(const rabbit_walk* w, double lead, double* v, double* dv);
+/* The limited reference toward clip(target, lo, hi) with rate <= max_rate. */
+void rabbit_wi_reference_update(rabbit_walk* w, double target, double dtarget, double lo,
+                                double hi, double dt);
+/* (lo, hi): orbit speeds within speed_tube of the last step's walked speed. */
+void rabbit_wi_tube(const rabbit_walk* w, double* lo, double* hi);
+/* The knob rate's phase window and its integral over the rest of the step. */
+double rabbit_wi_window(const rabbit_walk* w, double sigma);
+double rabbit_wi_window_left(const rabbit_walk* w, double sigma);
+
+/* ---- rabbit_walk_law.c */
+/* The high level at a tick start: critic, eq. 28-30 every period, knob follower, pulses. */
+int rabbit_wi_supervise(rabbit_walk* w);
+/* Step time and lag T / (-ln delta2) of the gait the robot is on. */
+int rabbit_wi_set_prediction(rabbit_walk* w);
+/* The high level's part of the record of the step that ended at t_imp. */
+int rabbit_wi_close_step(rabbit_walk* w, double t_imp, rabbit_walk_step* r);
+
+/* ---- rabbit_walk_loop.c */
+void rabbit_wi_fill_sample(const rabbit_walk* w, rabbit_walk_sample* s);
+
+/* ---- rabbit_walk_config.c */
+int rabbit_wi_check_config(rabbit_walk* w);
+
+#endif /* RABBIT_WALK_INTERNAL_H */

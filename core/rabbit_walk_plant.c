@@ -1,0 +1,270 @@
+/* rabbit_walk_plant.c -- the plant: the torque clip, RK4 on a plant other than the model,
+ * one integration of the closed loop, the monitor, impact location (Brent's method) and the
+ * impact map. */
+#include "rabbit_walk_internal.h"
+
+void rabbit_wi_applied_torque(const rabbit_walk_model* m, const double* u, double* applied) {
+  const double lim = m->cfg.torque_limit;
+  int i;
+  for (i = 0; i < RABBIT_NU; ++i)
+    applied[i] = lim > 0.0 ? (u[i] > lim ? lim : (u[i] < -lim ? -lim : u[i])) : u[i];
+}
+
+/* The inputs (x, beta, dbeta, gains, tau, opts) of step, step1 and monitor. */
+static void set_ctl_args(rabbit_walk* w, const double* x, const double* beta,
+                         const double* dbeta) {
+  const double** arg = w->work.arg;
+  arg[RABBIT_WI_CTL(STEP_ARG_X)] = x;
+  arg[RABBIT_WI_CTL(STEP_ARG_BETA)] = beta;
+  arg[RABBIT_WI_CTL(STEP_ARG_DBETA)] = dbeta;
+  arg[RABBIT_WI_CTL(STEP_ARG_GAINS)] = w->model.gains;
+  arg[RABBIT_WI_CTL(STEP_ARG_TAU_DIST)] = w->data.tau;
+  arg[RABBIT_WI_CTL(STEP_ARG_OPTS)] = w->model.opts;
+}
+
+/* dx/dt = (dq, plant ddq at the applied torque + tau, the controller's du/dt) at x, beta. */
+static int plant_dx(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                    double* dx) {
+  const double** arg = w->work.arg;
+  double u[RABBIT_NU];
+  int rc;
+  rabbit_wi_applied_torque(&w->model, x + 10, u);
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_Q] = x;
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_DQ] = x + 5;
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_U] = u;
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_TAU_DIST] = w->data.tau;
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_PARAMS] = w->model.plant_params; /* else unused */
+  rabbit_wi_clear_res(w, RABBIT_PLANT_FORWARD_DYNAMICS_N_OUT);
+  w->work.res[RABBIT_PLANT_FORWARD_DYNAMICS_RES_DDQ] = dx + 5;
+  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_FORWARD_DYNAMICS)) != 0) return rc;
+  arg[RABBIT_WI_CTL(DU_ARG_X)] = x;
+  arg[RABBIT_WI_CTL(DU_ARG_BETA)] = beta;
+  arg[RABBIT_WI_CTL(DU_ARG_DBETA)] = dbeta;
+  arg[RABBIT_WI_CTL(DU_ARG_GAINS)] = w->model.gains;
+  arg[RABBIT_WI_CTL(DU_ARG_OPTS)] = w->model.opts;
+  rabbit_wi_clear_res(w, RABBIT_WI_CTL(DU_N_OUT));
+  w->work.res[RABBIT_WI_CTL(DU_RES_DU)] = dx + 10;
+  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_DU)) != 0) return rc;
+  memcpy(dx, x + 5, 5 * sizeof(double));
+  return 0;
+}
+
+/* Classical RK4 over h on a plant other than the model (the same scheme as the generated
+ * step: beta(t) = beta + dbeta t inside the step). */
+static int plant_step(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                      double h, double* x_next, double* beta_next, rabbit_walk_monitor* m) {
+  double k[4][RABBIT_NX], xs[RABBIT_NX], bs[RABBIT_WALK_NB_MAX], bn[RABBIT_WALK_NB_MAX];
+  const double c[4] = {0.0, 0.5, 0.5, 1.0};
+  const int nb = w->model.nb;
+  int s, i, rc;
+  for (s = 0; s < 4; ++s) {
+    for (i = 0; i < RABBIT_NX; ++i) xs[i] = s == 0 ? x[i] : x[i] + c[s] * h * k[s - 1][i];
+    for (i = 0; i < nb; ++i) bs[i] = beta[i] + dbeta[i] * (c[s] * h);
+    if ((rc = plant_dx(w, xs, bs, dbeta, k[s])) != 0) return rc;
+  }
+  for (i = 0; i < RABBIT_NX; ++i)
+    xs[i] = x[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+  for (i = 0; i < nb; ++i) bn[i] = beta[i] + dbeta[i] * h;
+  if (x_next) memcpy(x_next, xs, sizeof xs);
+  if (beta_next) memcpy(beta_next, bn, (size_t)nb * sizeof(double));
+  return m ? rabbit_wi_observe(w, xs, bn, dbeta, m) : 0;
+}
+
+/* The monitor's outputs, from port index `first` (foot_p) on, into m. */
+static void set_monitor_res(rabbit_walk* w, int first, rabbit_walk_monitor* m) {
+  double** res = w->work.res;
+  const int o = first - RABBIT_WI_CTL(MONITOR_RES_FOOT_P); /* the same order in all three */
+  res[o + RABBIT_WI_CTL(MONITOR_RES_FOOT_P)] = m->foot_p;
+  res[o + RABBIT_WI_CTL(MONITOR_RES_FOOT_V)] = m->foot_v;
+  res[o + RABBIT_WI_CTL(MONITOR_RES_GRF)] = m->grf;
+  res[o + RABBIT_WI_CTL(MONITOR_RES_HIP)] = m->hip;
+  res[o + RABBIT_WI_CTL(MONITOR_RES_Y)] = m->y;
+  res[o + RABBIT_WI_CTL(MONITOR_RES_DY)] = m->dy;
+  res[o + RABBIT_WI_CTL(MONITOR_RES_S_L)] = m->S_L;
+  res[o + RABBIT_WI_CTL(MONITOR_RES_V_L)] = &m->V_L;
+}
+
+int rabbit_wi_integrate(rabbit_walk* w, const double* x, const double* beta,
+                        const double* dbeta, double h, double* x_next, double* beta_next,
+                        rabbit_walk_monitor* m) {
+  const double n = w->model.cfg.substeps;
+  const int one = n == 1.0; /* step1 has no n input nor n_used output */
+  if (w->model.has_plant) return plant_step(w, x, beta, dbeta, h, x_next, beta_next, m);
+  set_ctl_args(w, x, beta, dbeta);
+  w->work.arg[RABBIT_WI_CTL(STEP_ARG_DT)] = &h;
+  w->work.arg[RABBIT_WI_CTL(STEP_ARG_N)] = &n;
+  rabbit_wi_clear_res(w, RABBIT_WI_CTL(STEP_N_OUT));
+  w->work.res[RABBIT_WI_CTL(STEP_RES_X_NEXT)] = x_next;
+  w->work.res[RABBIT_WI_CTL(STEP_RES_BETA_NEXT)] = beta_next;
+  if (m)
+    set_monitor_res(w, one ? RABBIT_WI_CTL(STEP1_RES_FOOT_P) : RABBIT_WI_CTL(STEP_RES_FOOT_P),
+                    m);
+  return rabbit_wi_call(w, one ? RABBIT_WALK_FN_STEP1 : RABBIT_WALK_FN_STEP);
+}
+
+/* The plant's foot, reaction and hip at x, when the plant is another model. */
+static int observe_plant(rabbit_walk* w, const double* x, rabbit_walk_monitor* m) {
+  const double** arg = w->work.arg;
+  const double* params = w->model.plant_params; /* non-NULL: the last input of each */
+  double ddq[5], points[10], u[RABBIT_NU];
+  int rc;
+  arg[RABBIT_PLANT_SWING_FOOT_ARG_Q] = x;
+  arg[RABBIT_PLANT_SWING_FOOT_ARG_DQ] = x + 5;
+  arg[RABBIT_PLANT_SWING_FOOT_ARG_PARAMS] = params;
+  rabbit_wi_clear_res(w, RABBIT_PLANT_SWING_FOOT_N_OUT);
+  w->work.res[RABBIT_PLANT_SWING_FOOT_RES_P] = m->foot_p;
+  w->work.res[RABBIT_PLANT_SWING_FOOT_RES_V] = m->foot_v;
+  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_SWING_FOOT)) != 0) return rc;
+  rabbit_wi_applied_torque(&w->model, x + 10, u);
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_Q] = x;
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_DQ] = x + 5;
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_U] = u;
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_TAU_DIST] = w->data.tau;
+  arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_PARAMS] = params;
+  rabbit_wi_clear_res(w, RABBIT_PLANT_FORWARD_DYNAMICS_N_OUT);
+  w->work.res[RABBIT_PLANT_FORWARD_DYNAMICS_RES_DDQ] = ddq;
+  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_FORWARD_DYNAMICS)) != 0) return rc;
+  arg[RABBIT_PLANT_STANCE_FORCE_ARG_Q] = x;
+  arg[RABBIT_PLANT_STANCE_FORCE_ARG_DQ] = x + 5;
+  arg[RABBIT_PLANT_STANCE_FORCE_ARG_DDQ] = ddq;
+  arg[RABBIT_PLANT_STANCE_FORCE_ARG_PARAMS] = params;
+  rabbit_wi_clear_res(w, RABBIT_PLANT_STANCE_FORCE_N_OUT);
+  w->work.res[RABBIT_PLANT_STANCE_FORCE_RES_F] = m->grf;
+  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_STANCE_FORCE)) != 0) return rc;
+  arg[RABBIT_PLANT_KINEMATICS_ARG_Q] = x;
+  arg[RABBIT_PLANT_KINEMATICS_ARG_PARAMS] = params;
+  rabbit_wi_clear_res(w, RABBIT_PLANT_KINEMATICS_N_OUT);
+  w->work.res[RABBIT_PLANT_KINEMATICS_RES_POINTS] = points;
+  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_KINEMATICS)) != 0) return rc;
+  m->hip[0] = points[2]; /* points (2 x 5, column-major): knee_st, hip, head, ... */
+  m->hip[1] = points[3];
+  return 0;
+}
+
+int rabbit_wi_observe(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                      rabbit_walk_monitor* m) {
+  int rc;
+  set_ctl_args(w, x, beta, dbeta);
+  rabbit_wi_clear_res(w, RABBIT_WI_CTL(MONITOR_N_OUT));
+  set_monitor_res(w, RABBIT_WI_CTL(MONITOR_RES_FOOT_P), m);
+  rc = rabbit_wi_call(w, RABBIT_WALK_FN_MONITOR);
+  if (rc != 0 || !w->model.has_plant) return rc;
+  return observe_plant(w, x, m);
+}
+
+void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant) {
+  rabbit_walk_model* m = &w->model;
+  const int par = plant != NULL && plant->params != NULL;
+  const int other = plant != NULL && (plant->forward_dynamics != NULL || par);
+  const rabbit_walk_plant own = {rabbit_forward_dynamics, rabbit_stance_force,
+                                 rabbit_swing_foot,       rabbit_kinematics,
+                                 rabbit_impact_map,       NULL};
+  const rabbit_walk_plant param = {rabbit_plant_forward_dynamics, rabbit_plant_stance_force,
+                                   rabbit_plant_swing_foot,       rabbit_plant_kinematics,
+                                   rabbit_plant_impact_map,       NULL};
+  const rabbit_walk_plant* dflt = par ? &param : &own; /* for the NULL members */
+  const rabbit_walk_plant* p = other ? plant : &own;
+  m->has_plant = other;
+  m->plant_params = par ? plant->params : NULL;
+  m->fn[RABBIT_WALK_FN_FORWARD_DYNAMICS] =
+      p->forward_dynamics ? p->forward_dynamics : dflt->forward_dynamics;
+  m->fn[RABBIT_WALK_FN_STANCE_FORCE] = p->stance_force ? p->stance_force : dflt->stance_force;
+  m->fn[RABBIT_WALK_FN_SWING_FOOT] = p->swing_foot ? p->swing_foot : dflt->swing_foot;
+  m->fn[RABBIT_WALK_FN_KINEMATICS] = p->kinematics ? p->kinematics : dflt->kinematics;
+  m->fn[RABBIT_WALK_FN_IMPACT_MAP] = p->impact_map ? p->impact_map : dflt->impact_map;
+  rabbit_wi_observe(w, w->data.x, w->data.beta, w->data.dbeta, &w->data.mon);
+}
+
+/* ---- impact */
+
+int rabbit_wi_impact_map(rabbit_walk* w, const double* xm, const double* beta,
+                         const double* dbeta, double* x_plus, double* impulse, double* liftoff) {
+  const double** arg = w->work.arg;
+  double** res = w->work.res;
+  int rc;
+  arg[RABBIT_PLANT_IMPACT_MAP_ARG_Q] = xm;
+  arg[RABBIT_PLANT_IMPACT_MAP_ARG_DQ] = xm + 5;
+  arg[RABBIT_PLANT_IMPACT_MAP_ARG_PARAMS] = w->model.plant_params; /* else unused */
+  rabbit_wi_clear_res(w, RABBIT_PLANT_IMPACT_MAP_N_OUT);
+  res[RABBIT_PLANT_IMPACT_MAP_RES_Q_PLUS] = x_plus;
+  res[RABBIT_PLANT_IMPACT_MAP_RES_DQ_PLUS] = x_plus + 5;
+  res[RABBIT_PLANT_IMPACT_MAP_RES_IMPULSE] = impulse;
+  res[RABBIT_PLANT_IMPACT_MAP_RES_LIFTOFF] = liftoff;
+  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_IMPACT_MAP)) != 0) return rc;
+  if (w->model.cfg.reinit_u != 0.0)
+    return rabbit_wi_u_io(w, x_plus, x_plus + 5, beta, dbeta, x_plus + 10);
+  memcpy(x_plus + 10, xm + 10, RABBIT_NU * sizeof(double));
+  return 0;
+}
+
+static int foot_height(rabbit_walk* w, const double* x, double s, double* g) {
+  double xs[RABBIT_NX];
+  rabbit_walk_monitor m;
+  int rc = rabbit_wi_integrate(w, x, w->data.beta, w->data.dbeta, s, xs, NULL, &m);
+  *g = m.foot_p[1];
+  return rc;
+}
+
+/* One step of Brent's method (scipy's brentq): the next step scur from the bracket. */
+static void brent_step(double xpre, double xcur, double xblk, double fpre, double fcur,
+                       double fblk, double delta, double sbis, double* spre, double* scur) {
+  double stry, dpre, dblk;
+  if (fabs(*spre) > delta && fabs(fcur) < fabs(fpre)) {
+    if (xpre == xblk) {
+      stry = -fcur * (xcur - xpre) / (fcur - fpre);
+    } else {
+      dpre = (fpre - fcur) / (xpre - xcur);
+      dblk = (fblk - fcur) / (xblk - xcur);
+      stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre));
+    }
+    if (2.0 * fabs(stry) < fmin(fabs(*spre), 3.0 * fabs(sbis) - delta)) {
+      *spre = *scur;
+      *scur = stry;
+      return;
+    }
+  }
+  *spre = sbis;
+  *scur = sbis;
+}
+
+/* Brent's method in the form of scipy.optimize.brentq (xtol = 1e-3 event_tol, rtol = 4 eps,
+ * 200 iterations) on g(s) = foot_y(step(x, s)), bracket [0, h]. */
+int rabbit_walk_locate_impact(rabbit_walk* w, const double* x, double h, double g0, double g1,
+                              double* root) {
+  const double xtol = 1e-3 * w->model.cfg.event_tol, rtol = 4.0 * DBL_EPSILON;
+  double xpre = 0.0, xcur = h, xblk = 0.0, fpre = g0, fcur = g1, fblk = 0.0;
+  double spre = 0.0, scur = 0.0, sbis, delta;
+  int i, rc;
+  if (fcur == 0.0) {
+    *root = xcur;
+    return 0;
+  }
+  for (i = 0; i < 200; ++i) {
+    if (fpre != 0.0 && fcur != 0.0 && (signbit(fpre) != signbit(fcur))) {
+      xblk = xpre;
+      fblk = fpre;
+      spre = scur = xcur - xpre;
+    }
+    if (fabs(fblk) < fabs(fcur)) {
+      xpre = xcur;
+      xcur = xblk;
+      xblk = xpre;
+      fpre = fcur;
+      fcur = fblk;
+      fblk = fpre;
+    }
+    delta = (xtol + rtol * fabs(xcur)) / 2.0;
+    sbis = (xblk - xcur) / 2.0;
+    if (fcur == 0.0 || fabs(sbis) < delta) break;
+    brent_step(xpre, xcur, xblk, fpre, fcur, fblk, delta, sbis, &spre, &scur);
+    xpre = xcur;
+    fpre = fcur;
+    if (fabs(scur) > delta)
+      xcur += scur;
+    else
+      xcur += (sbis > 0.0 ? delta : -delta);
+    if ((rc = foot_height(w, x, xcur, &fcur)) != 0) return rc;
+  }
+  *root = xcur;
+  return 0;
+}
