@@ -1,6 +1,6 @@
 """Section 3: paper-step end to end in the C core, the naive SciPy baseline, and a tick profile.
 
-The closed loop runs in the C core (generated/rabbit_walk.c): Python hands it the whole run
+The closed loop runs in the C core (core/rabbit_walk_*.c): Python hands it the whole run
 and gets the samples back. The profile counts the generated calls of a run (the C core keeps
 the counts, rabbit_walk_calls), times each function alone in the C harness on representative
 inputs, and splits the run's wall time into those functions, the core's own bookkeeping and

@@ -54,8 +54,13 @@
  *   rabbit_walk_init(&w, &cfg, NULL);          start on the orbit of the start knobs
  *   while ((rc = rabbit_walk_run(&w, n_steps, INFINITY, &out)) == RABBIT_WALK_FULL ||
  *          rc == RABBIT_WALK_STEP) { read out.samples / out.steps; reset out.n_* }
- * Every struct below is made of doubles only (integers and flags stored as doubles), so a
- * caller in another language can view them as arrays: rabbit_walk_fields() names them.
+ * The configuration (rabbit_walk_config, validated once by rabbit_walk_init and never
+ * written while walking) is apart from the state (rabbit_walk_data), as MuJoCo keeps
+ * mjModel apart from mjData. Its flags, counts and enums are ints; the speed demand is not
+ * part of it but an input, rabbit_walk_set_demand, valid between any two ticks (a scenario's
+ * schedule: rabbit_walk_scenario.h). rabbit_walk_fields() names the fields of the API's
+ * structs with their offsets, lengths and types, so a caller in another language can view
+ * them (rabbit.walk builds numpy dtypes from it).
  */
 #ifndef RABBIT_WALK_H
 #define RABBIT_WALK_H
@@ -68,25 +73,31 @@
 #define RABBIT_WALK_NK 3            /* knob vector size (2 for a single gait) */
 #define RABBIT_WALK_CHART_MAX 32    /* family chart size n = 4 (M - 1) */
 #define RABBIT_WALK_SEGMENTS_MAX 48 /* family spline segments (members - 1) */
-#define RABBIT_WALK_CHANGES_MAX 64  /* demand changes of a step demand */
 #define RABBIT_WALK_DETAIL 256      /* bytes of a fall's explanation */
 
 /* cfg.knob_map */
-#define RABBIT_WALK_KNOBS_GAIT 0
-#define RABBIT_WALK_KNOBS_FAMILY 1
+typedef enum {
+  RABBIT_WALK_KNOBS_GAIT = 0,  /* a single gait's characterization (torso, step length) */
+  RABBIT_WALK_KNOBS_FAMILY = 1 /* a gait family (pace, torso offset, step offset) */
+} rabbit_walk_knob_map;
 /* cfg.high_level */
-#define RABBIT_WALK_HL_INTERNAL 0 /* eq. 28-32 in this file */
-#define RABBIT_WALK_HL_EXTERNAL 1 /* the caller commands beta, dbeta, tau_dist every period */
-/* cfg.demand_kind */
-#define RABBIT_WALK_DEMAND_STEPS 0 /* initial, then changes (after_step, speed) */
-#define RABBIT_WALK_DEMAND_SINE 1  /* mean + amplitude sin(2 pi s / period), s = step + sigma */
+typedef enum {
+  RABBIT_WALK_HL_INTERNAL = 0, /* eq. 28-32 in the core */
+  RABBIT_WALK_HL_EXTERNAL = 1  /* the caller commands beta, dbeta, tau_dist every period */
+} rabbit_walk_high_level;
+/* cfg.feedback: what the reference of eq. 30 tracks (see the field) */
+typedef enum {
+  RABBIT_WALK_FEEDBACK_MODEL = 0,   /* the shaped demand (the paper) */
+  RABBIT_WALK_FEEDBACK_MEASURED = 1 /* corrected by the walked speed */
+} rabbit_walk_feedback;
 
 /* rabbit_walk_run results (>= 0) and errors (< 0). */
 #define RABBIT_WALK_DONE 0   /* n_steps impacts, or t_end, reached */
 #define RABBIT_WALK_FULL 1   /* an output buffer is full: read it, reset its count, go on */
 #define RABBIT_WALK_STEP 2   /* a step ended (only with out->stop_each_step) */
 #define RABBIT_WALK_UPDATE 3 /* external high level: rabbit_walk_command, then go on */
-#define RABBIT_WALK_FELL 4   /* the robot fell: w->fall_cause, w->fall_detail */
+#define RABBIT_WALK_FELL 4   /* the robot fell: rabbit_walk_fall */
+#define RABBIT_WALK_TICK 5   /* a tick ended (only with out->stop_each_tick): set inputs, go on */
 #define RABBIT_WALK_ERR_CALL -1    /* a generated function returned an error */
 #define RABBIT_WALK_ERR_DEGREE -2  /* no generated functions for this M (or no family) */
 #define RABBIT_WALK_ERR_CONFIG -3  /* a configuration value is out of range: w->fall_detail */
@@ -104,12 +115,12 @@
 
 typedef struct {
   /* ---- low level and plant */
-  double M;                   /* Bezier degree of the gait */
+  int M;                      /* Bezier degree of the gait (3 or 5: RABBIT_DEGREES) */
   double dt;                  /* control tick [s] */
-  double substeps;            /* RK4 substeps per tick, 1..RABBIT_N_SUBSTEPS_MAX */
+  int substeps;               /* RK4 substeps per tick, 1..RABBIT_N_SUBSTEPS_MAX */
   double eps;                 /* boundary layer of tanh(S_L / eps); <= 0: sign(S_L) */
   double gains[RABBIT_N_GAINS]; /* FLBS gains (k, lambda1, lambda2, lambda3) x 4 channels */
-  double reinit_u;            /* 1: u+ = u_io(q+, dq+) at impact; 0: keep u */
+  int reinit_u;               /* 1: u+ = u_io(q+, dq+) at impact; 0: keep u */
   double event_tol;           /* impact time tolerance [s] (Brent xtol = 1e-3 event_tol) */
   double torque_limit;        /* plant torque saturation [N m]; <= 0: none */
   double hip_min;             /* fall: hip height below this [m] */
@@ -118,26 +129,26 @@ typedef struct {
   double max_step_time;       /* fall: no impact within this of the step start [s] */
   double scuff_depth;         /* fall: swing foot this far below the ground [m] */
   double friction;            /* Coulomb mu of the ground; <= 0: the cone is not checked */
-  double contact_strict;      /* 1: a cone violation is a fall "slip"; 0: counted only */
-  double record;              /* 1: one sample per tick into out->samples; 0: steps only */
+  int contact_strict;         /* 1: a cone violation is a fall "slip"; 0: counted only */
+  int record;                 /* 1: one sample per tick into out->samples; 0: steps only */
   /* ---- knobs */
-  double knob_map;            /* RABBIT_WALK_KNOBS_GAIT or _FAMILY */
-  double active[RABBIT_WALK_NK];      /* 1 where the high level moves the knob */
+  rabbit_walk_knob_map knob_map;
+  int active[RABBIT_WALK_NK];         /* 1 where the high level moves the knob */
   double k0[RABBIT_WALK_NK];          /* start knobs */
   double knob_scales[RABBIT_WALK_NK]; /* scaled pseudo-inverse: dk / knob_scales */
   double torso_bounds[2];     /* knob domain: torso angle at impact [rad] */
   double step_bounds[2];      /* knob domain: step length [m] */
   double limits[4];           /* validity limits of rabbit_gait_m<M>_margins */
-  double failure_bits;        /* margins violation bits that make a gait invalid */
+  int failure_bits;           /* margins violation bits that make a gait invalid */
   /* A segment of one knob already found valid (the start-up march along that knob from
    * k0, which bisected its ends to the border): knob valid_knob in [lo, hi] with every
    * other knob at its start value k0. On it the verdict is known and the margins are not
    * evaluated again. lo > hi: none. */
-  double valid_knob;
+  int valid_knob;
   double valid_range[2];
   double beta_nom[RABBIT_WALK_NB_MAX]; /* GAIT: the characterization's centre gait */
-  double family_n_chart;      /* FAMILY: chart size n */
-  double family_n_segments;   /* FAMILY: spline segments S */
+  int family_n_chart;         /* FAMILY: chart size n */
+  int family_n_segments;      /* FAMILY: spline segments S */
   double family_knees[2];     /* FAMILY: knee bending signs */
   double family_breaks[RABBIT_WALK_SEGMENTS_MAX + 1]; /* member speeds [m/s] */
   /* cubic per segment i and chart entry j: c = ((a3 s + a2) s + a1) s + a0,
@@ -145,10 +156,10 @@ typedef struct {
    * for a3, a2, a1, a0 (scipy's PPoly layout). */
   double family_coeffs[4 * RABBIT_WALK_SEGMENTS_MAX * RABBIT_WALK_CHART_MAX];
   /* ---- high level (eq. 28-30) */
-  double high_level;          /* RABBIT_WALK_HL_INTERNAL or _EXTERNAL */
+  rabbit_walk_high_level high_level;
   double update_period;       /* [s], a multiple of dt (rounded) */
   double alpha1, alpha2;      /* nominal gains of eq. 28-30 [1/s] */
-  double saturation_bisections; /* bisections to the valid region's border */
+  int saturation_bisections;  /* bisections to the valid region's border */
   double saturation_tol;      /* relative |e| below which a cut step is not saturation */
   double demand_filter;       /* tau of each of the two shaping filters [s]; 0: clamp only */
   double knob_filter;         /* tau of the C^1 knob follower [s]; 0: linear in a period */
@@ -159,35 +170,24 @@ typedef struct {
   double lead;                /* lead, in lags T / (-ln delta2) of the gait */
   double shaping_delay;       /* lead added per demand_filter (group delay of the shaping) */
   double integral_band;       /* int e dt integrates only while |e| < band [m/s] */
-  /* What the reference tracks: 0 "model", the shaped demand (the paper; the walked speed is
-   * never measured); 1 "measured", the shaped demand corrected by the walked speed v of each
-   * step, v_t + b - feedback_lag lam / (1 - lam) (v - v_s): b estimates F - v, updated at each
-   * step where F and v moved less than feedback_steady [m/s] since the last,
-   * b += gain ((F - v) - b); the last term (once b has been updated) corrects the zero
+  /* What the reference tracks (feedback): 0 "model", the shaped demand (the paper; the
+   * walked speed is never measured); 1 "measured", the shaped demand corrected by the walked
+   * speed v of each step, v_t + b - feedback_lag lam / (1 - lam) (v - v_s): b estimates
+   * F - v, updated at each step where F and v moved less than feedback_steady [m/s] since
+   * the last, b += gain ((F - v) - b); the last term (once b has been updated) corrects the zero
    * dynamics' lag (v_s the shaped demand, lam = delta2 of the gait, the walked speed's
    * contraction per step), so the step-to-step error contracts by about lam (1 - feedback_lag)
    * instead of lam (1: dead-beat; 0: off). With "measured", what the reference moved is handed
    * to eq. 30's feed-forward over what is left of the step's knob window, so the knobs follow
    * a change of b within the step whatever the critic's alpha. e = F(beta) - v_r in both. */
-  double feedback, feedback_gain, feedback_steady, feedback_lag;
+  rabbit_walk_feedback feedback;
+  double feedback_gain, feedback_steady, feedback_lag;
   double speed_min, speed_max; /* reachable range of the valid region [m/s] */
   double reach_tol;           /* relative tolerance of "demand inside the range" */
   /* ---- critic (eq. 31-32) */
-  double critic_enabled;
+  int critic_enabled;
   double E_max, rate_band, error_floor, filter_time, delta_l, delta_m;
   double decrease, increase, alpha_min;
-  /* ---- demand v_d(s), s = step index + phase sigma */
-  double demand_kind;         /* RABBIT_WALK_DEMAND_STEPS or _SINE */
-  double demand_initial;      /* [m/s] */
-  double demand_n_changes;
-  double demand_changes[2 * RABBIT_WALK_CHANGES_MAX]; /* (after_step, speed) pairs */
-  double demand_mean, demand_amplitude, demand_period; /* sine: [m/s], [m/s], [steps] */
-  /* ---- joint disturbance pulses (unknown to the controller) */
-  double dist_amplitude;      /* [N m] */
-  double dist_joints[RABBIT_NU]; /* weights per joint */
-  double dist_share;          /* of each disturbed step's predicted duration */
-  double dist_phase;          /* start of the pulse, as a share of that duration */
-  double dist_first_step, dist_n_steps;
 } rabbit_walk_config;
 
 /* One control-rate sample: the state at t and what the controller did over [t, t + dt). */
@@ -207,7 +207,7 @@ typedef struct {
   double v_reference;          /* the reference eq. 30 tracks (shaped, led, limited) [m/s] */
   double bias;                 /* measured feedback's estimate of F - v_walked [m/s] */
   double integral;             /* int e dt of eq. 28 [m] */
-  double v_desired;            /* demand v_d(s) [m/s] */
+  double v_desired;            /* the live demand (rabbit_walk_set_demand) [m/s] */
   double tau[RABBIT_NU];       /* disturbance over the tick [N m] */
   double y_norm;               /* e_psi = ||(y, dy)|| */
 } rabbit_walk_sample;
@@ -233,8 +233,15 @@ typedef struct {
   long samples_cap, n_samples;
   rabbit_walk_step* steps;
   long steps_cap, n_steps;
-  int stop_each_step;
+  int stop_each_step;          /* return RABBIT_WALK_STEP after each closed step */
+  int stop_each_tick;          /* return RABBIT_WALK_TICK after each tick (live inputs) */
 } rabbit_walk_output;
+
+struct rabbit_walk_s;
+/* An input function: called at the start of every tick of the internal high level, before
+ * the controller acts, to set the tick's inputs (rabbit_walk_set_demand, _set_step_demand,
+ * _set_disturbance) from the walker's progress; ctx is the caller's. */
+typedef void (*rabbit_walk_input_fn)(struct rabbit_walk_s* w, void* ctx);
 
 typedef int (*rabbit_walk_fn)(const double** arg, double** res, long long int* iw, double* w,
                               int mem);
@@ -283,95 +290,10 @@ enum {
   RABBIT_WALK_N_FN
 };
 
-typedef struct {
-  double foot_p[2], foot_v[2], grf[2], hip[2], y[RABBIT_NU], dy[RABBIT_NU], S_L[RABBIT_NU];
-  double V_L;
-} rabbit_walk_monitor;
-
-typedef struct {
-  double peak_abs_u, peak_abs_torque, min_normal_force, max_friction_ratio, min_foot_y;
-  long slip_ticks;
-} rabbit_walk_stats;
-
-/* What a walker knows before it moves (as MuJoCo's mjModel): the validated configuration
- * and what follows from it. Written by rabbit_walk_init (and the plant slots by
- * rabbit_walk_set_plant, between runs), never while walking. */
-typedef struct {
-  rabbit_walk_config cfg;      /* the configuration, as validated by rabbit_walk_init */
-  rabbit_walk_fn fn[RABBIT_WALK_N_FN]; /* the generated functions of degree M and the plant */
-  const double* plant_params;  /* parametric plant: its link parameters (else NULL) */
-  int has_plant;               /* the plant is another model (rabbit_walk_set_plant) */
-  int M, nb, nk, n_chart;      /* degree, doubles in beta, knobs, family chart size */
-  int every;                   /* ticks per high-level update */
-  double period;               /* every * dt [s] */
-  double gains[RABBIT_N_GAINS], opts[RABBIT_N_OPTS]; /* the low level's gains, (eps, u_max) */
-  double alpha_nom[2];         /* nominal alpha1, alpha2 of eq. 28-30 */
-} rabbit_walk_model;
-
-/* What the loop changes (as MuJoCo's mjData): the robot, the low and high level, the
- * critic, the current step and the fall. */
-typedef struct {
-  /* ---- plant and low level */
-  double t0;                   /* origin of the tick grid t0 + k dt */
-  long k;                      /* ticks since t0 */
-  double t;
-  double x[RABBIT_NX];
-  rabbit_walk_monitor mon;
-  double beta[RABBIT_WALK_NB_MAX], dbeta[RABBIT_WALK_NB_MAX], tau[RABBIT_NU]; /* command */
-  int step, complete, impacted, done;
-  double t_step_start;
-  long n_records;              /* steps closed since init */
-  rabbit_walk_stats stats;
-  int sample_due;              /* the sample at t is not written yet */
-  int awaiting;                /* external: RABBIT_WALK_UPDATE returned, not yet resumed */
-  long ticks;                  /* control ticks run (counting partial ones) */
-  long long calls[RABBIT_WALK_N_CALLS]; /* generated calls by function (a tick profile) */
-  int fall_cause;
-  double fall_time;
-  int fall_step;
-  char fall_detail[RABBIT_WALK_DETAIL];
-  /* ---- high level */
-  double kc[RABBIT_WALK_NK];   /* the law's knobs (beta_c of the paper) */
-  double integral, speed, jac[RABBIT_WALK_NK];
-  int saturated, pinned;
-  double alpha[2];
-  double psi, e_prev, rate, dpsi; /* critic */
-  int has_prev, u_psi;
-  double sh_v1, sh_dv1, sh_v, sh_dv;   /* shaped demand */
-  double ref_v, ref_dv;                /* limited reference */
-  double kf[RABBIT_WALK_NK], dkf[RABBIT_WALK_NK]; /* knob follower */
-  double k_cmd[RABBIT_WALK_NK], k_from[RABBIT_WALK_NK];
-  double beta_now[RABBIT_WALK_NB_MAX];
-  double v_walked, v_prev;     /* walked speed of the last step and of the one before */
-  int has_walked, has_prev_walked, has_last;
-  double last_t, last_x, last_vx, last_t_start; /* swing foot at the last high-level tick */
-  long hl_k;                   /* ticks of the high level */
-  double t_pred, lag;          /* the gait's step time and zero-dynamics lag */
-  int step_saturated, step_disturbed, step_out_of_range;
-  /* measured feedback: estimate of F - v_walked, F at the last step's close, pending
-   * feed-forward; bias_known: the bias has been updated once (the lag correction waits) */
-  double bias, F_closed, ff_pending;
-  int has_F_closed, bias_known;
-  double log_psi, log_alpha[2], log_v_des, log_y_norm; /* this tick's controller values */
-} rabbit_walk_data;
-
-/* One set of work arrays for every generated call (the calls are sequential). */
-typedef struct {
-  const double* arg[RABBIT_SZ_ARG_MAX];
-  double* res[RABBIT_SZ_RES_MAX];
-  long long int iw[RABBIT_SZ_IW_MAX + 1];
-  double w[RABBIT_SZ_W_MAX];
-} rabbit_walk_work;
-
-/* One walker: its model (fixed), its data (mutable) and its work arrays. */
-typedef struct {
-  rabbit_walk_model model;
-  rabbit_walk_data data;
-  rabbit_walk_work work;
-} rabbit_walk;
+#include "rabbit_walk_data.h" /* the walker struct: its model, data and work arrays */
 
 /* The defaults of rabbit.scenario (paper gains, eps 0.1, dt 1 ms, the high-level and
- * critic defaults); knob map, start knobs, reachable range and demand are the caller's. */
+ * critic defaults); knob map, start knobs and reachable range are the caller's. */
 void rabbit_walk_default_config(rabbit_walk_config* cfg);
 
 /* Check cfg, bind the generated functions of degree cfg->M, and start: at x0 (14 values)
@@ -467,11 +389,49 @@ const char* rabbit_walk_call_name(int i);
 const char* rabbit_walk_strerror(int code);
 const char* rabbit_walk_fall_name(int cause);
 
-/* Field tables of the double-only structs: which = 0 config, 1 sample, 2 step. Entry i
- * (0 .. count - 1) gives its name, offset (in doubles) and length; returns the number of
- * fields, or -1 when i or which is out of range. sizes: sizeof of each struct in doubles. */
-int rabbit_walk_fields(int which, int i, const char** name, long* offset, long* length);
-long rabbit_walk_struct_doubles(int which);
+/* ---- live inputs (internal high level), valid between any two ticks */
+
+/* The speed demand v [m/s] and its rate dv [m/s^2] from the next tick on (before any
+ * call: the speed of the start knobs, 0). Also the demand the current step's record reports,
+ * unless rabbit_walk_set_step_demand says otherwise. */
+void rabbit_walk_set_demand(rabbit_walk* w, double v, double dv);
+/* The demand the record of the current step reports as v_desired [m/s]. */
+void rabbit_walk_set_step_demand(rabbit_walk* w, double v);
+/* A joint disturbance (4 values [N m], unknown to the controller) over the next tick; the
+ * step is marked disturbed. NULL: none. */
+void rabbit_walk_set_disturbance(rabbit_walk* w, const double* tau);
+/* Call fn(w, ctx) at the start of every tick, before the controller (NULL: none); kept until
+ * the next rabbit_walk_init. rabbit_walk_scenario_input is one (rabbit_walk_scenario.h). */
+void rabbit_walk_set_input(rabbit_walk* w, rabbit_walk_input_fn fn, void* ctx);
+
+/* Where the walker is in its walk, for an input function. */
+typedef struct {
+  double t, t_step_start;      /* now and the step's start [s] */
+  double sigma, dsigma;        /* phase of the step in [0, 1] and its rate [1/s] */
+  double step_time;            /* the predicted duration of the current gait's step [s] */
+  int step;                    /* index of the current step */
+} rabbit_walk_progress;
+void rabbit_walk_get_progress(const rabbit_walk* w, rabbit_walk_progress* p);
+
+/* ---- field tables */
+
+/* Element types of the fields. */
+typedef enum { RABBIT_WALK_DOUBLE = 0, RABBIT_WALK_INT = 1 } rabbit_walk_type;
+/* Struct tables of rabbit_walk_fields. */
+enum {
+  RABBIT_WALK_TABLE_CONFIG = 0,   /* rabbit_walk_config */
+  RABBIT_WALK_TABLE_SAMPLE = 1,   /* rabbit_walk_sample */
+  RABBIT_WALK_TABLE_STEP = 2,     /* rabbit_walk_step */
+  RABBIT_WALK_TABLE_SCENARIO = 3  /* rabbit_walk_scenario (rabbit_walk_scenario.h) */
+};
+
+/* Entry i (0 .. count - 1) of table `which`: its name, offset [bytes], length (elements) and
+ * type (rabbit_walk_type; a RABBIT_WALK_INT element is an int, enums included); returns the
+ * number of fields, or -1 when i or which is out of range (i = -1: the count alone).
+ * rabbit_walk_struct_size: sizeof the table's struct [bytes]. */
+int rabbit_walk_fields(int which, int i, const char** name, long* offset, long* length,
+                       int* type);
+long rabbit_walk_struct_size(int which);
 size_t rabbit_walk_sizeof(void);
 
 #endif /* RABBIT_WALK_H */

@@ -56,7 +56,7 @@ int rabbit_wi_stance_slip(rabbit_walk* w, const rabbit_walk_monitor* m, double t
   if (!(mu > 0.0)) return 0;
   if (!(fy > 0.0 && fabs(fx) / fy > mu)) return 0;
   w->data.stats.slip_ticks += 1;
-  if (w->model.cfg.contact_strict == 0.0) return 0;
+  if (!w->model.cfg.contact_strict) return 0;
   snprintf(detail, sizeof detail,
            "stance friction ratio |F_x| / F_y = %.4f > mu = %g at t = %.4f s (stance, %s; "
            "F = (%.1f, %.1f) N)",
@@ -71,7 +71,7 @@ int rabbit_wi_impact_slip(rabbit_walk* w, double t_imp, const double* impulse, i
   char what[96], detail[RABBIT_WALK_DETAIL];
   const int slip = mu > 0.0 && !(ratio <= mu);
   *fell = 0;
-  if (!slip || w->model.cfg.contact_strict == 0.0) return slip;
+  if (!slip || !w->model.cfg.contact_strict) return slip;
   if (fn > 0)
     snprintf(what, sizeof what, "impact impulse |P_x| / P_y = %.4f > mu = %g", ratio, mu);
   else

@@ -3,13 +3,13 @@
 #include <stddef.h>
 
 #include "rabbit_walk_internal.h"
+#include "rabbit_walk_scenario.h"
 
 /* ---- defaults and validation */
 
-void rabbit_walk_default_config(rabbit_walk_config* cfg) {
+/* The low level, the plant's limits and the knob domain. */
+static void default_low_level(rabbit_walk_config* cfg) {
   static const double paper_gains[RABBIT_N_GAINS] = RABBIT_PAPER_GAINS;
-  int i;
-  memset(cfg, 0, sizeof *cfg);
   cfg->M = 5;
   cfg->dt = 1e-3;
   cfg->substeps = 1;
@@ -43,6 +43,10 @@ void rabbit_walk_default_config(rabbit_walk_config* cfg) {
   cfg->valid_knob = 0;
   cfg->valid_range[0] = 1.0;
   cfg->valid_range[1] = 0.0;
+}
+
+/* The high level (eq. 28-30) and the critic (eq. 31-32). */
+static void default_high_level(rabbit_walk_config* cfg) {
   cfg->high_level = RABBIT_WALK_HL_INTERNAL;
   cfg->update_period = 0.01;
   cfg->alpha1 = cfg->alpha2 = 0.3;
@@ -57,7 +61,7 @@ void rabbit_walk_default_config(rabbit_walk_config* cfg) {
   cfg->lead = 1.5;
   cfg->shaping_delay = 4.0;
   cfg->integral_band = 0.02;
-  cfg->feedback = 0;
+  cfg->feedback = RABBIT_WALK_FEEDBACK_MODEL;
   cfg->feedback_gain = 0.5;
   cfg->feedback_steady = 0.01;
   cfg->feedback_lag = 0.5;
@@ -74,42 +78,46 @@ void rabbit_walk_default_config(rabbit_walk_config* cfg) {
   cfg->decrease = 2.0;
   cfg->increase = 0.5;
   cfg->alpha_min = 0.05;
-  cfg->demand_kind = RABBIT_WALK_DEMAND_STEPS;
-  cfg->demand_initial = 1.0;
-  cfg->demand_period = 30.0;
-  for (i = 0; i < RABBIT_NU; ++i) cfg->dist_joints[i] = 1.0;
-  cfg->dist_share = 0.2;
+}
+
+void rabbit_walk_default_config(rabbit_walk_config* cfg) {
+  memset(cfg, 0, sizeof *cfg);
+  default_low_level(cfg);
+  default_high_level(cfg);
 }
 
 #define FAIL(what) return rabbit_wi_config_error(w, what)
 
+/* The family's spline (knob_map = family). */
+static int check_family(rabbit_walk* w) {
+  const rabbit_walk_config* g = &w->model.cfg;
+  const int S = g->family_n_segments;
+  int i;
+  if (!w->model.fn[RABBIT_WALK_FN_FAMILY]) FAIL("no generated family functions for this M");
+  if (S < 1 || S > RABBIT_WALK_SEGMENTS_MAX)
+    FAIL("family_n_segments must be in 1..RABBIT_WALK_SEGMENTS_MAX");
+  if (g->family_n_chart != 4 * (w->model.M - 1)) FAIL("family_n_chart must be 4 (M - 1)");
+  for (i = 0; i < S; ++i)
+    if (!(g->family_breaks[i] < g->family_breaks[i + 1]))
+      FAIL("family_breaks must increase strictly");
+  return 0;
+}
+
 int rabbit_wi_check_config(rabbit_walk* w) {
   const rabbit_walk_config* g = &w->model.cfg;
-  int i;
   if (!(g->dt > 0.0 && isfinite(g->dt))) FAIL("dt must be > 0");
-  if (!(g->substeps >= 1 && g->substeps <= RABBIT_N_SUBSTEPS_MAX &&
-        g->substeps == floor(g->substeps)))
+  if (!(g->substeps >= 1 && g->substeps <= RABBIT_N_SUBSTEPS_MAX))
     FAIL("substeps must be an integer in 1..RABBIT_N_SUBSTEPS_MAX");
   if (!(g->event_tol > 0.0)) FAIL("event_tol must be > 0");
   if (g->knob_map != RABBIT_WALK_KNOBS_GAIT && g->knob_map != RABBIT_WALK_KNOBS_FAMILY)
     FAIL("knob_map must be 0 (gait) or 1 (family)");
-  if (g->knob_map == RABBIT_WALK_KNOBS_FAMILY) {
-    const int S = (int)g->family_n_segments, n = (int)g->family_n_chart;
-    if (!w->model.fn[RABBIT_WALK_FN_FAMILY]) FAIL("no generated family functions for this M");
-    if (S < 1 || S > RABBIT_WALK_SEGMENTS_MAX || S != g->family_n_segments)
-      FAIL("family_n_segments must be in 1..RABBIT_WALK_SEGMENTS_MAX");
-    if (n != 4 * (w->model.M - 1)) FAIL("family_n_chart must be 4 (M - 1)");
-    for (i = 0; i < S; ++i)
-      if (!(g->family_breaks[i] < g->family_breaks[i + 1]))
-        FAIL("family_breaks must increase strictly");
-  }
+  if (g->knob_map == RABBIT_WALK_KNOBS_FAMILY && check_family(w) != 0)
+    return RABBIT_WALK_ERR_CONFIG;
   if (g->high_level != RABBIT_WALK_HL_INTERNAL && g->high_level != RABBIT_WALK_HL_EXTERNAL)
     FAIL("high_level must be 0 (internal) or 1 (external)");
+  if (g->feedback != RABBIT_WALK_FEEDBACK_MODEL && g->feedback != RABBIT_WALK_FEEDBACK_MEASURED)
+    FAIL("feedback must be 0 (model) or 1 (measured)");
   if (!(g->update_period > 0.0)) FAIL("update_period must be > 0");
-  if (g->demand_n_changes < 0 || g->demand_n_changes > RABBIT_WALK_CHANGES_MAX)
-    FAIL("demand_n_changes must be in 0..RABBIT_WALK_CHANGES_MAX");
-  if (g->demand_kind == RABBIT_WALK_DEMAND_SINE && !(g->demand_period > 0.0))
-    FAIL("demand_period must be > 0");
   if (g->high_level == RABBIT_WALK_HL_INTERNAL && !(g->speed_min <= g->speed_max))
     FAIL("speed_min must be <= speed_max");
   return 0;
@@ -126,6 +134,7 @@ const char* rabbit_walk_strerror(int code) {
     case RABBIT_WALK_STEP: return "a step ended";
     case RABBIT_WALK_UPDATE: return "the external high level is due";
     case RABBIT_WALK_FELL: return "the robot fell";
+    case RABBIT_WALK_TICK: return "a tick ended";
     case RABBIT_WALK_ERR_CALL: return "a generated function returned an error";
     case RABBIT_WALK_ERR_DEGREE: return "no generated functions for this Bezier degree";
     case RABBIT_WALK_ERR_CONFIG: return "a configuration value is out of range";
@@ -153,109 +162,89 @@ const char* rabbit_walk_fall_name(int cause) {
 typedef struct {
   char name[32]; /* an array, not a pointer: the tables stay read-only data */
   size_t offset, size;
+  int type;      /* rabbit_walk_type */
 } walk_field;
 
-#define WF(T, f) {#f, offsetof(T, f), sizeof(((T*)0)->f)}
+#define F_(T, f, type) {#f, offsetof(T, f), sizeof(((T*)0)->f), type}
+#define D_(T, f) F_(T, f, RABBIT_WALK_DOUBLE)
+#define I_(T, f) F_(T, f, RABBIT_WALK_INT)
+#define CD(f) D_(rabbit_walk_config, f)
+#define CI(f) I_(rabbit_walk_config, f)
 
 static const walk_field config_fields[] = {
-    WF(rabbit_walk_config, M), WF(rabbit_walk_config, dt),
-    WF(rabbit_walk_config, substeps), WF(rabbit_walk_config, eps),
-    WF(rabbit_walk_config, gains), WF(rabbit_walk_config, reinit_u),
-    WF(rabbit_walk_config, event_tol), WF(rabbit_walk_config, torque_limit),
-    WF(rabbit_walk_config, hip_min), WF(rabbit_walk_config, theta_dot_min),
-    WF(rabbit_walk_config, normal_force_min), WF(rabbit_walk_config, max_step_time),
-    WF(rabbit_walk_config, scuff_depth), WF(rabbit_walk_config, friction),
-    WF(rabbit_walk_config, contact_strict), WF(rabbit_walk_config, record),
-    WF(rabbit_walk_config, knob_map), WF(rabbit_walk_config, active),
-    WF(rabbit_walk_config, k0), WF(rabbit_walk_config, knob_scales),
-    WF(rabbit_walk_config, torso_bounds), WF(rabbit_walk_config, step_bounds),
-    WF(rabbit_walk_config, limits), WF(rabbit_walk_config, failure_bits),
-    WF(rabbit_walk_config, valid_knob), WF(rabbit_walk_config, valid_range),
-    WF(rabbit_walk_config, beta_nom), WF(rabbit_walk_config, family_n_chart),
-    WF(rabbit_walk_config, family_n_segments), WF(rabbit_walk_config, family_knees),
-    WF(rabbit_walk_config, family_breaks), WF(rabbit_walk_config, family_coeffs),
-    WF(rabbit_walk_config, high_level), WF(rabbit_walk_config, update_period),
-    WF(rabbit_walk_config, alpha1), WF(rabbit_walk_config, alpha2),
-    WF(rabbit_walk_config, saturation_bisections), WF(rabbit_walk_config, saturation_tol),
-    WF(rabbit_walk_config, demand_filter), WF(rabbit_walk_config, knob_filter),
-    WF(rabbit_walk_config, speed_tube), WF(rabbit_walk_config, impact_window),
-    WF(rabbit_walk_config, max_rate), WF(rabbit_walk_config, reference_tau),
-    WF(rabbit_walk_config, lead), WF(rabbit_walk_config, shaping_delay),
-    WF(rabbit_walk_config, integral_band), WF(rabbit_walk_config, feedback),
-    WF(rabbit_walk_config, feedback_gain), WF(rabbit_walk_config, feedback_steady),
-    WF(rabbit_walk_config, feedback_lag),
-    WF(rabbit_walk_config, speed_min),
-    WF(rabbit_walk_config, speed_max), WF(rabbit_walk_config, reach_tol),
-    WF(rabbit_walk_config, critic_enabled), WF(rabbit_walk_config, E_max),
-    WF(rabbit_walk_config, rate_band), WF(rabbit_walk_config, error_floor),
-    WF(rabbit_walk_config, filter_time), WF(rabbit_walk_config, delta_l),
-    WF(rabbit_walk_config, delta_m), WF(rabbit_walk_config, decrease),
-    WF(rabbit_walk_config, increase), WF(rabbit_walk_config, alpha_min),
-    WF(rabbit_walk_config, demand_kind), WF(rabbit_walk_config, demand_initial),
-    WF(rabbit_walk_config, demand_n_changes), WF(rabbit_walk_config, demand_changes),
-    WF(rabbit_walk_config, demand_mean), WF(rabbit_walk_config, demand_amplitude),
-    WF(rabbit_walk_config, demand_period), WF(rabbit_walk_config, dist_amplitude),
-    WF(rabbit_walk_config, dist_joints), WF(rabbit_walk_config, dist_share),
-    WF(rabbit_walk_config, dist_phase),
-    WF(rabbit_walk_config, dist_first_step), WF(rabbit_walk_config, dist_n_steps),
+    CI(M), CD(dt), CI(substeps), CD(eps), CD(gains), CI(reinit_u), CD(event_tol),
+    CD(torque_limit), CD(hip_min), CD(theta_dot_min), CD(normal_force_min),
+    CD(max_step_time), CD(scuff_depth), CD(friction), CI(contact_strict), CI(record),
+    CI(knob_map), CI(active), CD(k0), CD(knob_scales), CD(torso_bounds), CD(step_bounds),
+    CD(limits), CI(failure_bits), CI(valid_knob), CD(valid_range), CD(beta_nom),
+    CI(family_n_chart), CI(family_n_segments), CD(family_knees), CD(family_breaks),
+    CD(family_coeffs), CI(high_level), CD(update_period), CD(alpha1), CD(alpha2),
+    CI(saturation_bisections), CD(saturation_tol), CD(demand_filter), CD(knob_filter),
+    CD(speed_tube), CD(impact_window), CD(max_rate), CD(reference_tau), CD(lead),
+    CD(shaping_delay), CD(integral_band), CI(feedback), CD(feedback_gain),
+    CD(feedback_steady), CD(feedback_lag), CD(speed_min), CD(speed_max), CD(reach_tol),
+    CI(critic_enabled), CD(E_max), CD(rate_band), CD(error_floor), CD(filter_time),
+    CD(delta_l), CD(delta_m), CD(decrease), CD(increase), CD(alpha_min),
 };
 
+#define SD(f) D_(rabbit_walk_sample, f)
 static const walk_field sample_fields[] = {
-    WF(rabbit_walk_sample, t), WF(rabbit_walk_sample, x),
-    WF(rabbit_walk_sample, step), WF(rabbit_walk_sample, t_step_start),
-    WF(rabbit_walk_sample, impact), WF(rabbit_walk_sample, y),
-    WF(rabbit_walk_sample, dy), WF(rabbit_walk_sample, S_L),
-    WF(rabbit_walk_sample, V_L), WF(rabbit_walk_sample, foot_p),
-    WF(rabbit_walk_sample, foot_v), WF(rabbit_walk_sample, grf),
-    WF(rabbit_walk_sample, hip), WF(rabbit_walk_sample, knobs),
-    WF(rabbit_walk_sample, pace), WF(rabbit_walk_sample, torso),
-    WF(rabbit_walk_sample, step_length), WF(rabbit_walk_sample, psi),
-    WF(rabbit_walk_sample, alpha), WF(rabbit_walk_sample, v_reference),
-    WF(rabbit_walk_sample, bias), WF(rabbit_walk_sample, integral),
-    WF(rabbit_walk_sample, v_desired),
-    WF(rabbit_walk_sample, tau), WF(rabbit_walk_sample, y_norm),
+    SD(t), SD(x), SD(step), SD(t_step_start), SD(impact), SD(y), SD(dy), SD(S_L), SD(V_L),
+    SD(foot_p), SD(foot_v), SD(grf), SD(hip), SD(knobs), SD(pace), SD(torso),
+    SD(step_length), SD(psi), SD(alpha), SD(v_reference), SD(bias), SD(integral),
+    SD(v_desired), SD(tau), SD(y_norm),
 };
 
+#define RD(f) D_(rabbit_walk_step, f)
 static const walk_field step_fields[] = {
-    WF(rabbit_walk_step, index), WF(rabbit_walk_step, t_start),
-    WF(rabbit_walk_step, t_impact), WF(rabbit_walk_step, step_length),
-    WF(rabbit_walk_step, step_time), WF(rabbit_walk_step, average_speed),
-    WF(rabbit_walk_step, peak_abs_u), WF(rabbit_walk_step, peak_abs_torque),
-    WF(rabbit_walk_step, min_normal_force), WF(rabbit_walk_step, max_friction_ratio),
-    WF(rabbit_walk_step, min_foot_y), WF(rabbit_walk_step, impulse),
-    WF(rabbit_walk_step, impulse_friction_ratio), WF(rabbit_walk_step, liftoff_vy),
-    WF(rabbit_walk_step, complete), WF(rabbit_walk_step, slip_ticks),
-    WF(rabbit_walk_step, impact_slip), WF(rabbit_walk_step, v_desired),
-    WF(rabbit_walk_step, v_recommended), WF(rabbit_walk_step, pace),
-    WF(rabbit_walk_step, torso), WF(rabbit_walk_step, step_length_c),
-    WF(rabbit_walk_step, psi), WF(rabbit_walk_step, alpha1),
-    WF(rabbit_walk_step, alpha2), WF(rabbit_walk_step, saturated),
-    WF(rabbit_walk_step, out_of_range), WF(rabbit_walk_step, disturbed),
+    RD(index), RD(t_start), RD(t_impact), RD(step_length), RD(step_time),
+    RD(average_speed), RD(peak_abs_u), RD(peak_abs_torque), RD(min_normal_force),
+    RD(max_friction_ratio), RD(min_foot_y), RD(impulse), RD(impulse_friction_ratio),
+    RD(liftoff_vy), RD(complete), RD(slip_ticks), RD(impact_slip), RD(v_desired),
+    RD(v_recommended), RD(pace), RD(torso), RD(step_length_c), RD(psi), RD(alpha1),
+    RD(alpha2), RD(saturated), RD(out_of_range), RD(disturbed),
+};
+
+#define ND(f) D_(rabbit_walk_scenario, f)
+#define NI(f) I_(rabbit_walk_scenario, f)
+static const walk_field scenario_fields[] = {
+    NI(demand_kind), ND(demand_initial), NI(demand_n_changes), ND(demand_changes),
+    ND(demand_mean), ND(demand_amplitude), ND(demand_period), ND(dist_amplitude),
+    ND(dist_joints), ND(dist_share), ND(dist_phase), NI(dist_first_step), NI(dist_n_steps),
 };
 
 #define N_OF(a) ((int)(sizeof(a) / sizeof((a)[0])))
 
-int rabbit_walk_fields(int which, int i, const char** name, long* offset, long* length) {
-  const walk_field* table;
-  int n;
+static const walk_field* table_of(int which, int* n) {
   switch (which) {
-    case 0: table = config_fields; n = N_OF(config_fields); break;
-    case 1: table = sample_fields; n = N_OF(sample_fields); break;
-    case 2: table = step_fields; n = N_OF(step_fields); break;
-    default: return -1;
+    case RABBIT_WALK_TABLE_CONFIG: *n = N_OF(config_fields); return config_fields;
+    case RABBIT_WALK_TABLE_SAMPLE: *n = N_OF(sample_fields); return sample_fields;
+    case RABBIT_WALK_TABLE_STEP: *n = N_OF(step_fields); return step_fields;
+    case RABBIT_WALK_TABLE_SCENARIO: *n = N_OF(scenario_fields); return scenario_fields;
+    default: return NULL;
   }
+}
+
+int rabbit_walk_fields(int which, int i, const char** name, long* offset, long* length,
+                       int* type) {
+  int n = 0;
+  const walk_field* table = table_of(which, &n);
+  if (!table) return -1;
   if (i < 0 || i >= n) return i == -1 ? n : -1;
   *name = table[i].name;
-  *offset = (long)(table[i].offset / sizeof(double));
-  *length = (long)(table[i].size / sizeof(double));
+  *offset = (long)table[i].offset;
+  *length = (long)(table[i].size / (table[i].type == RABBIT_WALK_INT ? sizeof(int)
+                                                                     : sizeof(double)));
+  *type = table[i].type;
   return n;
 }
 
-long rabbit_walk_struct_doubles(int which) {
+long rabbit_walk_struct_size(int which) {
   switch (which) {
-    case 0: return (long)(sizeof(rabbit_walk_config) / sizeof(double));
-    case 1: return (long)(sizeof(rabbit_walk_sample) / sizeof(double));
-    case 2: return (long)(sizeof(rabbit_walk_step) / sizeof(double));
+    case RABBIT_WALK_TABLE_CONFIG: return (long)sizeof(rabbit_walk_config);
+    case RABBIT_WALK_TABLE_SAMPLE: return (long)sizeof(rabbit_walk_sample);
+    case RABBIT_WALK_TABLE_STEP: return (long)sizeof(rabbit_walk_step);
+    case RABBIT_WALK_TABLE_SCENARIO: return (long)sizeof(rabbit_walk_scenario);
     default: return -1;
   }
 }

@@ -14,7 +14,10 @@
  *                            record, samples
  *   rabbit_walk_start.c      start and state: init, the orbit start, set_state, getters
  *   rabbit_walk_config.c     configuration: defaults, validation, field tables, names
+ *   rabbit_walk_scenario.c   the scenario driver (public API only): demand schedule and
+ *                            disturbance pulses through the live inputs
  *
+ * rabbit_walk.h is the API and rabbit_walk_data.h the walker's layout (model, data, work).
  * Functions shared between units carry the prefix rabbit_wi_ ("walk internal"): exported
  * from the library (C99 has no other linkage between files) but not part of the API.
  * rabbit_walk_model is only read here, except by rabbit_walk_init and _set_plant. */
@@ -106,7 +109,8 @@ double rabbit_wi_window(const rabbit_walk* w, double sigma);
 double rabbit_wi_window_left(const rabbit_walk* w, double sigma);
 
 /* ---- rabbit_walk_law.c */
-/* The high level at a tick start: critic, eq. 28-30 every period, knob follower, pulses. */
+/* The high level at a tick start: the input function, critic, eq. 28-30 every period, the
+ * knob follower. */
 int rabbit_wi_supervise(rabbit_walk* w);
 /* Step time and lag T / (-ln delta2) of the gait the robot is on. */
 int rabbit_wi_set_prediction(rabbit_walk* w);

@@ -27,7 +27,7 @@ int rabbit_walk_hzd(rabbit_walk* w, const double* beta, double* step_time, doubl
 /* c(pace) and dc/dpace of the family spline, pace clipped to the members' range. */
 static void family_chart(const rabbit_walk* w, double pace, double* c, double* dc) {
   const rabbit_walk_config* g = &w->model.cfg;
-  const int S = (int)g->family_n_segments, n = w->model.n_chart;
+  const int S = g->family_n_segments, n = w->model.n_chart;
   const double lo = g->family_breaks[0], hi = g->family_breaks[S];
   double p = pace < lo ? lo : (pace > hi ? hi : pace), s;
   int i = 0, j;
@@ -126,7 +126,7 @@ static int in_domain(const rabbit_walk* w, const double* k) {
   const rabbit_walk_config* g = &w->model.cfg;
   double phys[3];
   if (g->knob_map == RABBIT_WALK_KNOBS_FAMILY) {
-    const int S = (int)g->family_n_segments;
+    const int S = g->family_n_segments;
     if (!(g->family_breaks[0] <= k[0] && k[0] <= g->family_breaks[S])) return 0;
   }
   rabbit_wi_knob_physical(w, k, phys);
@@ -137,7 +137,7 @@ static int in_domain(const rabbit_walk* w, const double* k) {
 /* On the segment of one knob the start-up march verified (cfg.valid_knob, _range)? */
 static int on_valid_segment(const rabbit_walk* w, const double* k) {
   const rabbit_walk_config* g = &w->model.cfg;
-  const int i = (int)g->valid_knob, nk = w->model.nk;
+  const int i = g->valid_knob, nk = w->model.nk;
   int j;
   if (i < 0 || i >= nk || !(g->valid_range[0] <= k[i] && k[i] <= g->valid_range[1])) return 0;
   for (j = 0; j < nk; ++j)
@@ -158,5 +158,5 @@ int rabbit_walk_valid(rabbit_walk* w, const double* k) {
   w->work.res[RABBIT_WI_GAIT(MARGINS_RES_VIOLATIONS)] = &mask;
   if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_MARGINS)) != 0) return rc;
   bits = (long)floor(mask + 0.5);
-  return (bits & (long)w->model.cfg.failure_bits) == 0;
+  return (bits & (long)w->model.cfg.failure_bits) == 0L;
 }

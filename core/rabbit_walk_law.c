@@ -15,7 +15,7 @@ static void critic_update(rabbit_walk* w, double e, double dt) {
   }
   d->e_prev = e;
   d->has_prev = 1;
-  if (g->critic_enabled == 0.0) return;
+  if (!g->critic_enabled) return;
   d->u_psi = ((d->rate > g->rate_band && e > g->error_floor) || e > g->E_max) ? 1 : 0;
   d->dpsi = -(1.0 / g->delta_l) * (1 - d->u_psi) * d->psi + g->delta_m * d->u_psi * (1 - d->psi);
   d->psi = rabbit_wi_clamp(d->psi + dt * d->dpsi, 0.0, 1.0);
@@ -57,7 +57,7 @@ static int valid_fraction(rabbit_walk* w, const double* step, int quick, double*
     *f = 0.0;
     return 0;
   }
-  for (i = 0; i < (int)w->model.cfg.saturation_bisections; ++i) {
+  for (i = 0; i < w->model.cfg.saturation_bisections; ++i) {
     mid = 0.5 * (lo + hi);
     for (j = 0; j < nk; ++j) k[j] = w->data.kc[j] + mid * step[j];
     if ((v = rabbit_walk_valid(w, k)) < 0) return v;
@@ -81,15 +81,15 @@ static int knob_step(const rabbit_walk* w, int set, double demand, double dt, do
   int j, chosen = -1, count = 0;
   if (set > 0)
     for (j = 0; j < nk; ++j)
-      if (g->active[j] != 0.0 && ++count == set) chosen = j;
+      if (g->active[j] && ++count == set) chosen = j;
   for (j = 0; j < nk; ++j) {
-    const int on = set == 0 ? g->active[j] != 0.0 : j == chosen;
+    const int on = set == 0 ? g->active[j] != 0 : j == chosen;
     const double Js = on ? w->data.jac[j] * g->knob_scales[j] : 0.0;
     norm += Js * Js;
   }
   if (norm == 0.0) return 0;
   for (j = 0; j < nk; ++j) {
-    const int on = set == 0 ? g->active[j] != 0.0 : j == chosen;
+    const int on = set == 0 ? g->active[j] != 0 : j == chosen;
     const double sc = g->knob_scales[j];
     step[j] = on ? dt * (sc * (w->data.jac[j] * sc / norm) * demand) : 0.0;
   }
@@ -109,7 +109,7 @@ static int law_update(rabbit_walk* w, double v_des, double dv_des, double dt) {
   double fraction = 0.0, best[RABBIT_WALK_NK] = {0.0, 0.0, 0.0}, step[RABBIT_WALK_NK], f;
   double beta[RABBIT_WALK_NB_MAX];
   int sets, set, j, rc, n_active = 0;
-  for (j = 0; j < nk; ++j) n_active += g->active[j] != 0.0;
+  for (j = 0; j < nk; ++j) n_active += g->active[j] != 0;
   sets = n_active > 1 ? 1 + n_active : 1;
   for (set = 0; set < sets; ++set) {
     if (!knob_step(w, set, demand, dt, step)) continue;
@@ -154,7 +154,7 @@ static void update_reference(rabbit_walk* w, double v_des, double dv_des) {
   rabbit_walk_data* d = &w->data;
   const double trust = d->alpha[0] / w->model.alpha_nom[0];
   const double lead = (g->lead * d->lag + g->shaping_delay * g->demand_filter) * trust;
-  const int measured = g->feedback != 0.0;
+  const int measured = g->feedback == RABBIT_WALK_FEEDBACK_MEASURED;
   double target, dtarget, lo, hi;
   rabbit_wi_shaper_update(w, v_des, dv_des, w->model.period);
   rabbit_wi_shaper_led(w, lead, &target, &dtarget);
@@ -174,7 +174,7 @@ static int update_period(rabbit_walk* w, double v_des, double dv_des, double sig
   const rabbit_walk_config* g = &w->model.cfg;
   rabbit_walk_data* d = &w->data;
   const double period = w->model.period, win = rabbit_wi_window(w, sigma);
-  const int measured = g->feedback != 0.0;
+  const int measured = g->feedback == RABBIT_WALK_FEEDBACK_MEASURED;
   int rc, out_of_range;
   update_reference(w, v_des, dv_des);
   memcpy(d->k_from, d->k_cmd, sizeof d->k_cmd);
@@ -223,50 +223,44 @@ static int follow_knobs(rabbit_walk* w) {
   return 0;
 }
 
-/* The demand schedule v_d(s), s = step + sigma (moves to the scenario driver). */
-static double demand_value(const rabbit_walk_config* g, double s) {
-  double v;
+/* ---- live inputs */
+
+void rabbit_walk_set_demand(rabbit_walk* w, double v, double dv) {
+  w->data.v_demand = v;
+  w->data.dv_demand = dv;
+  w->data.step_demand = v;
+}
+
+void rabbit_walk_set_step_demand(rabbit_walk* w, double v) { w->data.step_demand = v; }
+
+void rabbit_walk_set_disturbance(rabbit_walk* w, const double* tau) {
   int i;
-  if (g->demand_kind == RABBIT_WALK_DEMAND_SINE)
-    return g->demand_mean + g->demand_amplitude * sin(2.0 * M_PI * s / g->demand_period);
-  v = g->demand_initial;
-  for (i = 0; i < (int)g->demand_n_changes; ++i)
-    if (s >= g->demand_changes[2 * i]) v = g->demand_changes[2 * i + 1];
-  return v;
+  for (i = 0; i < RABBIT_NU; ++i) w->data.tau[i] = tau ? tau[i] : 0.0;
+  w->data.disturbed = tau != NULL;
 }
 
-static double demand_derivative(const rabbit_walk_config* g, double s) {
-  if (g->demand_kind == RABBIT_WALK_DEMAND_SINE) {
-    const double wn = 2.0 * M_PI / g->demand_period;
-    return g->demand_amplitude * wn * cos(wn * s);
-  }
-  return 0.0;
+void rabbit_walk_set_input(rabbit_walk* w, rabbit_walk_input_fn fn, void* ctx) {
+  w->model.input = fn;
+  w->model.input_ctx = ctx;
 }
 
-static double demand_of_step(const rabbit_walk_config* g, int i) {
-  return g->demand_kind == RABBIT_WALK_DEMAND_SINE ? demand_value(g, i + 0.5)
-                                                   : demand_value(g, (double)i);
-}
-
-/* The joint disturbance pulse over the next tick. */
-static void pulses(rabbit_walk* w) {
-  const rabbit_walk_config* g = &w->model.cfg;
-  rabbit_walk_data* d = &w->data;
-  const int on = g->dist_amplitude != 0.0 && g->dist_first_step <= d->step &&
-                 d->step < g->dist_first_step + g->dist_n_steps &&
-                 d->t - d->t_step_start >= g->dist_phase * d->t_pred &&
-                 d->t - d->t_step_start < (g->dist_phase + g->dist_share) * d->t_pred;
-  int i;
-  for (i = 0; i < RABBIT_NU; ++i) d->tau[i] = on ? g->dist_amplitude * g->dist_joints[i] : 0.0;
-  d->step_disturbed |= on;
+void rabbit_walk_get_progress(const rabbit_walk* w, rabbit_walk_progress* p) {
+  const rabbit_walk_data* d = &w->data;
+  p->t = d->t;
+  p->t_step_start = d->t_step_start;
+  step_phase(w, &p->sigma, &p->dsigma);
+  p->step_time = d->t_pred;
+  p->step = d->step;
 }
 
 int rabbit_wi_supervise(rabbit_walk* w) {
   const rabbit_walk_config* g = &w->model.cfg;
   rabbit_walk_data* d = &w->data;
   const rabbit_walk_monitor* m = &d->mon;
-  double e_psi = 0.0, sigma, dsigma, s, v_des;
+  double e_psi = 0.0, sigma, dsigma;
   int i, rc;
+  if (w->model.input) w->model.input(w, w->model.input_ctx); /* this tick's inputs */
+  d->step_disturbed |= d->disturbed;
   d->has_last = 1;
   d->last_t = d->t;
   d->last_x = m->foot_p[0];
@@ -276,19 +270,16 @@ int rabbit_wi_supervise(rabbit_walk* w) {
   e_psi = sqrt(e_psi);
   critic_update(w, e_psi, g->dt);
   step_phase(w, &sigma, &dsigma);
-  s = d->step + sigma;
-  v_des = demand_value(g, s);
   if (d->hl_k % w->model.every == 0) {
-    rc = update_period(w, v_des, demand_derivative(g, s) * dsigma, sigma, dsigma);
+    rc = update_period(w, d->v_demand, d->dv_demand, sigma, dsigma);
     if (rc != 0) return rc;
   }
   d->hl_k += 1;
   if ((rc = follow_knobs(w)) != 0) return rc;
-  pulses(w);
   d->log_psi = d->psi;
   d->log_alpha[0] = d->alpha[0];
   d->log_alpha[1] = d->alpha[1];
-  d->log_v_des = v_des;
+  d->log_v_des = d->v_demand;
   d->log_y_norm = e_psi;
   return 0;
 }
@@ -311,7 +302,8 @@ static void walked_speed(rabbit_walk* w, double t_imp) {
   /* measured feedback: the walked speed of a steady step corrects the model's F. Steady:
    * both F and the walked speed moved less than feedback_steady since the last step, so
    * the walked speed is no longer converging to the orbit (the zero dynamics' lag) */
-  if (g->feedback != 0.0 && d->has_walked && d->has_F_closed && d->has_prev_walked &&
+  if (g->feedback == RABBIT_WALK_FEEDBACK_MEASURED && d->has_walked && d->has_F_closed &&
+      d->has_prev_walked &&
       fabs(d->speed - d->F_closed) < g->feedback_steady &&
       fabs(d->v_walked - d->v_prev) < g->feedback_steady) {
     d->bias += g->feedback_gain * ((d->speed - d->v_walked) - d->bias);
@@ -332,7 +324,7 @@ int rabbit_wi_close_step(rabbit_walk* w, double t_imp, rabbit_walk_step* r) {
   }
   walked_speed(w, t_imp);
   rabbit_wi_knob_physical(w, d->kc, phys);
-  r->v_desired = demand_of_step(g, (int)r->index);
+  r->v_desired = d->step_demand;
   r->v_recommended = d->speed;
   r->pace = phys[0];
   r->torso = phys[1];

@@ -43,7 +43,7 @@ void rabbit_wi_fill_sample(const rabbit_walk* w, rabbit_walk_sample* s) {
 
 static int emit_sample(rabbit_walk* w, rabbit_walk_output* out) {
   rabbit_walk_data* d = &w->data;
-  if (w->model.cfg.record == 0.0 || !d->sample_due) {
+  if (!w->model.cfg.record || !d->sample_due) {
     d->sample_due = 0;
     return 0;
   }
@@ -54,7 +54,7 @@ static int emit_sample(rabbit_walk* w, rabbit_walk_output* out) {
 }
 
 static int sample_room(const rabbit_walk* w, const rabbit_walk_output* out) {
-  if (w->model.cfg.record == 0.0 || !w->data.sample_due) return 1;
+  if (!w->model.cfg.record || !w->data.sample_due) return 1;
   return out && out->samples && out->n_samples < out->samples_cap;
 }
 
@@ -227,6 +227,7 @@ int rabbit_walk_run(rabbit_walk* w, long n_steps, double t_end, rabbit_walk_outp
     rabbit_wi_stats_add(w, d->x + 10, &d->mon);
     rabbit_wi_check_fall(w, 1);
     if (closed && out->stop_each_step && d->fall_cause == 0) return RABBIT_WALK_STEP;
+    if (out->stop_each_tick && d->fall_cause == 0) return RABBIT_WALK_TICK;
   }
 }
 
@@ -240,7 +241,7 @@ int rabbit_walk_control(rabbit_walk* w, const double* x_measured, double* u_now,
   if (w->model.cfg.high_level != RABBIT_WALK_HL_INTERNAL)
     return rabbit_wi_config_error(w, "rabbit_walk_control needs the internal high level");
   if (d->fall_cause != 0) return RABBIT_WALK_FELL;
-  if (w->model.cfg.record != 0.0 && (!out || !out->samples || out->n_samples >= out->samples_cap))
+  if (w->model.cfg.record && (!out || !out->samples || out->n_samples >= out->samples_cap))
     return RABBIT_WALK_FULL;
   memcpy(d->x, x_measured, 10 * sizeof(double));
   if ((rc = rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon)) != 0) return rc;
@@ -283,7 +284,7 @@ int rabbit_walk_touchdown(rabbit_walk* w, double t_impact, const double* x_pre,
   out->n_steps += 1;
   d->impacted = 1;
   memcpy(x, x_post, 10 * sizeof(double));
-  if (w->model.cfg.reinit_u != 0.0 &&
+  if (w->model.cfg.reinit_u &&
       (rc = rabbit_wi_u_io(w, x, x + 5, d->beta, d->dbeta, x + 10)) != 0)
     return rc;
   memcpy(d->x, x, sizeof x);

@@ -87,8 +87,8 @@ static void set_monitor_res(rabbit_walk* w, int first, rabbit_walk_monitor* m) {
 int rabbit_wi_integrate(rabbit_walk* w, const double* x, const double* beta,
                         const double* dbeta, double h, double* x_next, double* beta_next,
                         rabbit_walk_monitor* m) {
-  const double n = w->model.cfg.substeps;
-  const int one = n == 1.0; /* step1 has no n input nor n_used output */
+  const double n = (double)w->model.cfg.substeps; /* the step's n input is a double */
+  const int one = w->model.cfg.substeps == 1; /* step1: no n input nor n_used output */
   if (w->model.has_plant) return plant_step(w, x, beta, dbeta, h, x_next, beta_next, m);
   set_ctl_args(w, x, beta, dbeta);
   w->work.arg[RABBIT_WI_CTL(STEP_ARG_DT)] = &h;
@@ -191,7 +191,7 @@ int rabbit_wi_impact_map(rabbit_walk* w, const double* xm, const double* beta,
   res[RABBIT_PLANT_IMPACT_MAP_RES_IMPULSE] = impulse;
   res[RABBIT_PLANT_IMPACT_MAP_RES_LIFTOFF] = liftoff;
   if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_IMPACT_MAP)) != 0) return rc;
-  if (w->model.cfg.reinit_u != 0.0)
+  if (w->model.cfg.reinit_u)
     return rabbit_wi_u_io(w, x_plus, x_plus + 5, beta, dbeta, x_plus + 10);
   memcpy(x_plus + 10, xm + 10, RABBIT_NU * sizeof(double));
   return 0;

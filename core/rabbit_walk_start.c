@@ -46,15 +46,15 @@ static int init_model(rabbit_walk* w, const rabbit_walk_config* cfg) {
   rabbit_walk_model* m = &w->model;
   int rc;
   m->cfg = *cfg;
-  m->M = (int)cfg->M;
-  if (cfg->M != m->M || rabbit_wi_bind(m, m->M) != 0) {
+  m->M = cfg->M;
+  if (rabbit_wi_bind(m, m->M) != 0) {
     snprintf(w->data.fall_detail, sizeof w->data.fall_detail,
-             "no generated functions for M = %g", cfg->M);
+             "no generated functions for M = %d", cfg->M);
     return RABBIT_WALK_ERR_DEGREE;
   }
   m->nb = RABBIT_N_BETA(m->M);
   m->nk = cfg->knob_map == RABBIT_WALK_KNOBS_FAMILY ? 3 : 2;
-  m->n_chart = (int)cfg->family_n_chart;
+  m->n_chart = cfg->family_n_chart;
   if ((rc = rabbit_wi_check_config(w)) != 0) return rc;
   memcpy(m->gains, cfg->gains, sizeof m->gains);
   m->opts[0] = cfg->eps;
@@ -74,6 +74,8 @@ static int init_high_level(rabbit_walk* w) {
   int rc;
   if ((rc = rabbit_walk_knobs(w, d->kc, d->beta_now, &F, d->jac)) != 0) return rc;
   d->speed = F;
+  d->v_demand = d->step_demand = F; /* until the caller sets a demand: hold the start speed */
+  d->dv_demand = 0.0;
   d->alpha[0] = w->model.alpha_nom[0];
   d->alpha[1] = w->model.alpha_nom[1];
   d->sh_v1 = d->sh_v = d->ref_v = d->speed;
@@ -115,6 +117,7 @@ int rabbit_walk_set_state(rabbit_walk* w, double t, const double* x, const doubl
   else
     memset(d->dbeta, 0, sizeof d->dbeta);
   memset(d->tau, 0, sizeof d->tau);
+  d->disturbed = 0;
   d->t0 = d->t = t;
   d->k = 0;
   d->step = step;

@@ -8,6 +8,7 @@
 #   build/walker RUN_FILE               the closed loop of a scenario, one line a step
 #   build/two_walkers RUN_A RUN_B       two walkers interleaved == each alone
 #   build/timing RUN_FILE [REPEATS]     time per control tick, real-time factor
+#   build/live_demand RUN_FILE < TABLE  a demand (rows t v dv) set between ticks from outside
 #
 # RUN_FILE: python -m rabbit.simulate --scenario paper-step --out DIR --export-c step.run
 
@@ -18,7 +19,7 @@ CORE ?= ../core
 LIBRABBIT ?= $(RABBIT)/build/librabbit.a
 BIN ?= build
 
-PROGRAMS := walker two_walkers timing
+PROGRAMS := walker two_walkers timing live_demand
 
 .PHONY: all lib clean FORCE
 

@@ -24,15 +24,35 @@ static int parse_value(const char* s, double* v) {
   return end != s && *end == '\0';
 }
 
-/* The field `name` of the config table: offset and length in doubles; 0 if unknown. */
-static int find_field(const char* name, long* offset, long* length) {
+/* The field `name` of the config or the scenario table: its struct's base in *base, offset
+ * [bytes], length and type; 0 if unknown. */
+static int find_field(const char* name, rabbit_walk_config* cfg, rabbit_walk_scenario* sc,
+                      char** base, long* offset, long* length, int* type) {
+  static const int tables[2] = {RABBIT_WALK_TABLE_CONFIG, RABBIT_WALK_TABLE_SCENARIO};
   const char* n;
-  int i, count = rabbit_walk_fields(0, -1, &n, offset, length);
-  for (i = 0; i < count; ++i) {
-    rabbit_walk_fields(0, i, &n, offset, length);
-    if (strcmp(n, name) == 0) return 1;
+  int t, i, count;
+  for (t = 0; t < 2; ++t) {
+    count = rabbit_walk_fields(tables[t], -1, &n, offset, length, type);
+    for (i = 0; i < count; ++i) {
+      rabbit_walk_fields(tables[t], i, &n, offset, length, type);
+      if (strcmp(n, name) != 0) continue;
+      *base = t == 0 ? (char*)cfg : (char*)sc;
+      return 1;
+    }
   }
   return 0;
+}
+
+/* Store v as element k of a field of type `type` at p; 0 if v does not fit the type. */
+static int store(char* p, int type, long k, double v) {
+  if (type == RABBIT_WALK_INT) {
+    const int i = (int)v;
+    if ((double)i != v) return 0;
+    memcpy(p + k * (long)sizeof(int), &i, sizeof i);
+    return 1;
+  }
+  memcpy(p + k * (long)sizeof(double), &v, sizeof v);
+  return 1;
 }
 
 static char* read_all(const char* path) {
@@ -54,10 +74,9 @@ static char* read_all(const char* path) {
   return buf;
 }
 
-int run_file_read(const char* path, rabbit_walk_config* cfg, long* steps, char* comments,
-                  size_t size, char* err, size_t err_size) {
-  char *text = read_all(path), *line, *next, *tok, *save;
-  double* base = (double*)cfg;
+int run_file_read(const char* path, rabbit_walk_config* cfg, rabbit_walk_scenario* sc,
+                  long* steps, char* comments, size_t size, char* err, size_t err_size) {
+  char *text = read_all(path), *line, *next, *tok, *save, *base = NULL;
   size_t used = 0;
   int lineno = 0;
   if (!text) {
@@ -65,11 +84,13 @@ int run_file_read(const char* path, rabbit_walk_config* cfg, long* steps, char* 
     return -1;
   }
   rabbit_walk_default_config(cfg);
+  rabbit_walk_scenario_default(sc);
   *steps = -1;
   if (size) comments[0] = '\0';
   for (line = text; line && *line; line = next) {
     char name[64];
     long offset = 0, length = 0, k = 0;
+    int type = RABBIT_WALK_DOUBLE;
     next = strchr(line, '\n');
     if (next) *next++ = '\0';
     ++lineno;
@@ -97,7 +118,7 @@ int run_file_read(const char* path, rabbit_walk_config* cfg, long* steps, char* 
     if (strcmp(name, "steps") == 0) {
       offset = -1;
       length = 1;
-    } else if (!find_field(name, &offset, &length)) {
+    } else if (!find_field(name, cfg, sc, &base, &offset, &length, &type)) {
       snprintf(err, err_size, "%s:%d: unknown field '%s' (from another version?)", path, lineno,
                name);
       free(text);
@@ -111,15 +132,13 @@ int run_file_read(const char* path, rabbit_walk_config* cfg, long* steps, char* 
       start = tok;
       while (*tok && !isspace((unsigned char)*tok)) ++tok;
       if (*tok) *tok++ = '\0';
-      if (k >= length || !parse_value(start, &v)) {
+      if (k >= length || !parse_value(start, &v) ||
+          (offset >= 0 && !store(base + offset, type, k, v))) {
         snprintf(err, err_size, "%s:%d: field '%s': bad or too many values", path, lineno, name);
         free(text);
         return -1;
       }
-      if (offset < 0)
-        *steps = (long)v;
-      else
-        base[offset + k] = v;
+      if (offset < 0) *steps = (long)v;
       ++k;
     }
   }

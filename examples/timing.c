@@ -18,6 +18,7 @@ static rabbit_walk walker;
 static rabbit_walk_sample samples[SAMPLES];
 static rabbit_walk_step steps[STEPS];
 static rabbit_walk_config cfg;
+static rabbit_walk_scenario scenario;
 static char comments[4096];
 
 static double now(void) { return (double)clock() / CLOCKS_PER_SEC; }
@@ -31,7 +32,8 @@ int main(int argc, char** argv) {
     fprintf(stderr, "usage: %s RUN_FILE [REPEATS]\n", argv[0]);
     return 2;
   }
-  if (run_file_read(argv[1], &cfg, &n_steps, comments, sizeof comments, err, sizeof err)) {
+  if (run_file_read(argv[1], &cfg, &scenario, &n_steps, comments, sizeof comments, err,
+                    sizeof err)) {
     fprintf(stderr, "timing: %s\n", err);
     return 2;
   }
@@ -43,10 +45,12 @@ int main(int argc, char** argv) {
     out.steps = steps;
     out.steps_cap = STEPS;
     out.stop_each_step = 0;
+    out.stop_each_tick = 0;
     if ((rc = rabbit_walk_init(&walker, &cfg, NULL)) != 0) {
       fprintf(stderr, "timing: %s\n", rabbit_walk_strerror(rc));
       return 2;
     }
+    rabbit_walk_set_input(&walker, rabbit_walk_scenario_input, &scenario);
     t0 = now();
     do {
       out.n_samples = out.n_steps = 0;

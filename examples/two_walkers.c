@@ -16,6 +16,7 @@
 
 typedef struct {
   rabbit_walk_config cfg;
+  rabbit_walk_scenario scenario;
   long n_steps;
   rabbit_walk_step rec[MAX_STEPS];
   long n;
@@ -27,7 +28,8 @@ static char comments[4096];
 
 static int load(const char* path, run* r) {
   char err[512];
-  if (run_file_read(path, &r->cfg, &r->n_steps, comments, sizeof comments, err, sizeof err)) {
+  if (run_file_read(path, &r->cfg, &r->scenario, &r->n_steps, comments, sizeof comments, err,
+                    sizeof err)) {
     fprintf(stderr, "two_walkers: %s\n", err);
     return -1;
   }
@@ -47,14 +49,16 @@ static int advance(rabbit_walk* w, run* r) {
   out.steps_cap = MAX_STEPS - r->n;
   out.n_steps = 0;
   out.stop_each_step = 1;
+  out.stop_each_tick = 0;
   rc = rabbit_walk_run(w, r->n_steps, 1e300, &out);
   r->n += out.n_steps;
   return rc == RABBIT_WALK_STEP || rc == RABBIT_WALK_FULL;
 }
 
-static int start(rabbit_walk* w, const run* r) {
+static int start(rabbit_walk* w, run* r) {
   int rc = rabbit_walk_init(w, &r->cfg, NULL);
   if (rc != 0) fprintf(stderr, "two_walkers: %s\n", rabbit_walk_strerror(rc));
+  rabbit_walk_set_input(w, rabbit_walk_scenario_input, &r->scenario);
   return rc;
 }
 

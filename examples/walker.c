@@ -4,7 +4,8 @@
  *   ./build/walker step.run
  *
  * Reads the run (run_file.h), walks it in the C core (rabbit_walk.h: FLBS low level,
- * impacts, the adaptive deforming high level and the critic) and prints, after the file's
+ * impacts, the adaptive deforming high level and the critic), its demand and disturbance fed
+ * by the scenario driver (rabbit_walk_scenario.h), and prints, after the file's
  * '#' comment lines, one line per step:
  *
  *   step t_impact v_actual v_desired v_recommended pace torso step_length_c saturated
@@ -24,6 +25,7 @@ static rabbit_walk walker; /* 121 KB: static, not on the stack */
 static rabbit_walk_sample samples[SAMPLES];
 static rabbit_walk_step steps[STEPS];
 static rabbit_walk_config cfg;
+static rabbit_walk_scenario scenario; /* the demand schedule and pulses */
 static char comments[4096];
 
 static void print_step(const rabbit_walk_step* r) {
@@ -44,7 +46,8 @@ int main(int argc, char** argv) {
             argv[0]);
     return 2;
   }
-  if (run_file_read(argv[1], &cfg, &n_steps, comments, sizeof comments, err, sizeof err) != 0) {
+  if (run_file_read(argv[1], &cfg, &scenario, &n_steps, comments, sizeof comments, err,
+                    sizeof err) != 0) {
     fprintf(stderr, "walker: %s\n", err);
     return 2;
   }
@@ -55,6 +58,7 @@ int main(int argc, char** argv) {
     fprintf(stderr, "walker: %s: %s\n", rabbit_walk_strerror(rc), detail);
     return 2;
   }
+  rabbit_walk_set_input(&walker, rabbit_walk_scenario_input, &scenario);
   fputs(comments, stdout);
   printf("# step t_impact v_actual v_desired v_recommended pace torso step_length_c saturated\n");
   out.samples = samples;
@@ -62,6 +66,7 @@ int main(int argc, char** argv) {
   out.steps = steps;
   out.steps_cap = STEPS;
   out.stop_each_step = 0;
+  out.stop_each_tick = 0;
   do {
     out.n_samples = 0;
     out.n_steps = 0;

@@ -2,7 +2,7 @@
 
     python -m rabbit.simulate --scenario paper-step --out out/step [--steps N] [--gait NAME]
 
-The whole closed loop runs in the C core (generated/rabbit_walk.c, driven by rabbit.walk):
+The whole closed loop runs in the C core (core/rabbit_walk_*.c, driven by rabbit.walk):
 the low level (FLBS, impacts, plant checks), the high level (adaptive deforming, eq. 28-30)
 every `high_level.update_period` seconds (default 10 ms) and the critic (eq. 31-32) every
 tick. Python keeps the scenario, the reachable range, the results and the figures.

@@ -1,7 +1,9 @@
-"""The C core's configuration (rabbit_walk_config) from the Python objects that describe a run:
-`HybridOptions` (low level and plant), a `Scenario` (high level, critic, demand, disturbance)
-and a knob map (a single gait or a gait family). One place maps every field, so Python, the
-exported scenario file and the C example run the very same configuration.
+"""The C core's configuration (rabbit_walk_config) and scenario driver (rabbit_walk_scenario)
+from the Python objects that describe a run: `HybridOptions` (low level and plant), a
+`Scenario` (high level and critic; its demand and disturbance go to the scenario driver,
+which feeds the controller's live inputs) and a knob map (a single gait or a gait family).
+One place maps every field, so Python, the exported scenario file and the C example run the
+very same configuration.
 """
 
 from __future__ import annotations
@@ -18,12 +20,15 @@ from .scenario import Scenario
 from .walk import (
     DEMAND_SINE,
     DEMAND_STEPS,
+    FEEDBACK_MEASURED,
+    FEEDBACK_MODEL,
     HL_EXTERNAL,
     HL_INTERNAL,
     KNOBS_FAMILY,
     KNOBS_GAIT,
     Config,
     Core,
+    ScenarioDriver,
 )
 
 if TYPE_CHECKING:
@@ -62,7 +67,7 @@ def low_level(cfg: Config, M: int, o: HybridOptions) -> Config:
     cfg["substeps"] = o.substeps
     cfg["eps"] = o.eps
     cfg["gains"] = o.gains.as_vector()
-    cfg["reinit_u"] = 1.0 if o.reinit_u_at_impact else 0.0
+    cfg["reinit_u"] = 1 if o.reinit_u_at_impact else 0
     cfg["event_tol"] = o.event_tol
     cfg["torque_limit"] = o.torque_limit if o.torque_limit is not None else 0.0
     cfg["hip_min"] = o.hip_min
@@ -71,8 +76,8 @@ def low_level(cfg: Config, M: int, o: HybridOptions) -> Config:
     cfg["max_step_time"] = o.max_step_time
     cfg["scuff_depth"] = o.scuff_depth
     cfg["friction"] = o.friction if o.friction is not None else 0.0
-    cfg["contact_strict"] = 1.0 if o.contact == "strict" else 0.0
-    cfg["record"] = 1.0 if o.record_trajectory else 0.0
+    cfg["contact_strict"] = 1 if o.contact == "strict" else 0
+    cfg["record"] = 1 if o.record_trajectory else 0
     return cfg
 
 
@@ -93,9 +98,9 @@ def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachab
     if unknown:
         raise ValueError(f"knobs {unknown} not available; this gait has {knobs.names}")
     cfg = low_level(Config(core), knobs.M, o)
-    hp, cr, d = sc.high_level, sc.critic, sc.disturbance
+    hp, cr = sc.high_level, sc.critic
     cfg["high_level"] = HL_INTERNAL
-    cfg["active"] = [1.0 if n in sc.knobs else 0.0 for n in knobs.names]
+    cfg["active"] = [1 if n in sc.knobs else 0 for n in knobs.names]
     cfg["k0"] = knobs.start()
     cfg["knob_scales"] = knobs.scales
     cfg["torso_bounds"] = hp.torso_bounds
@@ -130,13 +135,13 @@ def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachab
     cfg["lead"] = hp.lead
     cfg["shaping_delay"] = SHAPING_DELAY
     cfg["integral_band"] = hp.integral_band
-    cfg["feedback"] = 1.0 if hp.feedback == "measured" else 0.0
+    cfg["feedback"] = FEEDBACK_MEASURED if hp.feedback == "measured" else FEEDBACK_MODEL
     cfg["feedback_gain"] = hp.feedback_gain
     cfg["feedback_steady"] = hp.feedback_steady
     cfg["feedback_lag"] = hp.feedback_lag
     cfg["speed_min"], cfg["speed_max"] = reachable["speed_min"], reachable["speed_max"]
     cfg["reach_tol"] = REACH_TOL
-    cfg["critic_enabled"] = 1.0 if cr.enabled else 0.0
+    cfg["critic_enabled"] = 1 if cr.enabled else 0
     for name in (
         "E_max",
         "rate_band",
@@ -149,42 +154,55 @@ def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachab
         "alpha_min",
     ):
         cfg[name] = getattr(cr, name)
-    dm = sc.demand
-    cfg["demand_kind"] = DEMAND_SINE if dm.kind == "sine" else DEMAND_STEPS
-    cfg["demand_initial"] = dm.initial
-    cfg["demand_n_changes"] = len(dm.changes)
-    if dm.changes:
-        cfg["demand_changes"] = np.array(dm.changes, dtype=float).ravel()
-    cfg["demand_mean"], cfg["demand_amplitude"] = dm.mean, dm.amplitude
-    cfg["demand_period"] = dm.period
-    if d is not None:
-        cfg["dist_amplitude"] = d.amplitude
-        cfg["dist_joints"] = d.joints
-        cfg["dist_share"] = d.share
-        cfg["dist_phase"] = d.phase
-        cfg["dist_first_step"] = d.first_step
-        cfg["dist_n_steps"] = d.n_steps
-    else:
-        cfg["dist_amplitude"] = 0.0
+    cfg.driver = driver(core, sc)
     return cfg
+
+
+def driver(core: Core, sc: Scenario) -> ScenarioDriver:
+    """The scenario driver of a scenario: its demand schedule and disturbance pulses, fed to
+    the controller through its live inputs every tick (rabbit_walk_scenario_input)."""
+    drv = ScenarioDriver(core)
+    dm, d = sc.demand, sc.disturbance
+    drv["demand_kind"] = DEMAND_SINE if dm.kind == "sine" else DEMAND_STEPS
+    drv["demand_initial"] = dm.initial
+    drv["demand_n_changes"] = len(dm.changes)
+    if dm.changes:
+        drv["demand_changes"] = np.array(dm.changes, dtype=float).ravel()
+    drv["demand_mean"], drv["demand_amplitude"] = dm.mean, dm.amplitude
+    drv["demand_period"] = dm.period
+    if d is not None:
+        drv["dist_amplitude"] = d.amplitude
+        drv["dist_joints"] = d.joints
+        drv["dist_share"] = d.share
+        drv["dist_phase"] = d.phase
+        drv["dist_first_step"] = d.first_step
+        drv["dist_n_steps"] = d.n_steps
+    else:
+        drv["dist_amplitude"] = 0.0
+    return drv
 
 
 def export_text(cfg: Config, header: list[str]) -> str:
     """The configuration as text for the C example: '#' comment lines, then one line per
-    field, `name v1 v2 ...`, each value written exactly (repr: 17 significant digits)."""
+    field of the configuration and then of its scenario driver, `name v1 v2 ...`, each value
+    written exactly (integers as integers, doubles with repr's 17 significant digits)."""
     lines = [f"# {h}" for h in header]
-    for name, value in cfg.items():
-        values = np.atleast_1d(value)
-        if name == "family_coeffs":
-            n = int(cfg["family_n_chart"]) * int(cfg["family_n_segments"]) * 4
-            values = values[:n]
-        elif name == "demand_changes":
-            values = values[: 2 * int(cfg["demand_n_changes"])]
-        lines.append(" ".join([name, *(_exact(float(v)) for v in values)]))
+    structs = [cfg] if cfg.driver is None else [cfg, cfg.driver]
+    for struct in structs:
+        for name, value in struct.items():
+            values = np.atleast_1d(value)
+            if name == "family_coeffs":
+                n = cfg["family_n_chart"] * cfg["family_n_segments"] * 4
+                values = values[:n]
+            elif name == "demand_changes":
+                values = values[: 2 * struct["demand_n_changes"]]
+            lines.append(" ".join([name, *(_exact(v) for v in values.tolist())]))
     return "\n".join(lines) + "\n"
 
 
-def _exact(v: float) -> str:
+def _exact(v: int | float) -> str:
+    if isinstance(v, int):
+        return str(v)
     if math.isinf(v):
         return "inf" if v > 0 else "-inf"
     if math.isnan(v):

@@ -25,6 +25,7 @@ from conftest import GENERATED_DIR, REPO_ROOT, requires_gcc
 from rabbit._library import load_library
 from rabbit.hybrid import PAPER_GAINS, HybridOptions
 from rabbit.simulate import simulate
+from rabbit.walk import Config, Core, Walker
 
 pytestmark = [
     requires_gcc,
@@ -33,7 +34,7 @@ pytestmark = [
 
 STRICT_CFLAGS = "-O2 -std=c99 -Wall -Wextra -pedantic -Werror"
 SCENARIOS = ("paper-step", "paper-disturbance")
-PROGRAMS = ("walker", "two_walkers", "timing")
+PROGRAMS = ("walker", "two_walkers", "timing", "live_demand")
 COLUMNS = (
     "step",
     "t_impact",
@@ -205,6 +206,69 @@ def test_c_example_equals_python_per_step(build, name):
     # the critic moved alpha in the disturbance run, and the C steps show the same
     alphas = np.array([float(r["alpha1"]) for r in rows])
     assert name != "paper-disturbance" or alphas.min() < 0.3
+
+
+DEMAND_TABLE = (  # t [s], v [m/s], dv [m/s^2]: steps, a ramp with its rate, a drop
+    (0.0, 1.0, 0.0),
+    (2.5, 1.2, 0.1),
+    (3.0, 1.25, 0.1),
+    (3.5, 1.3, 0.0),
+    (6.0, 0.9, 0.0),
+)
+LIVE_STEPS = 24
+
+
+def _config_from_run_file(core, path: Path) -> Config:
+    """The run file's configuration alone (its scenario schedule is not used)."""
+    cfg = Config(core)
+    for line in path.read_text().splitlines():
+        name, *values = line.split()
+        if not line.startswith("#") and name in cfg.layout.fields:
+            cfg[name] = [float(v) for v in values]
+    return cfg
+
+
+def _python_live_run(path: Path) -> np.ndarray:
+    """The same demand table through rabbit.walk: set_demand between every two ticks."""
+    library = load_library()
+    cfg = _config_from_run_file(Core.of(library), path)
+    cfg["record"] = 0
+    walker = Walker(library, cfg)
+    times = [row[0] for row in DEMAND_TABLE]
+
+    def set_demand(w: Walker) -> None:
+        row = max(i for i, t in enumerate(times) if t <= w.state()["t"])
+        w.set_demand(DEMAND_TABLE[row][1], DEMAND_TABLE[row][2])
+
+    set_demand(walker)
+    out = walker.run(LIVE_STEPS, on_tick=set_demand)
+    assert out.fall is None
+    names = ("index", "t_impact", "average_speed", "v_desired", "v_recommended", "pace")
+    names += ("torso", "step_length_c", "saturated")
+    return np.array([[float(r[n]) for n in names] for r in out.steps])
+
+
+def test_live_demand_in_c_equals_python(build):
+    """examples/live_demand.c sets a demand table between ticks from outside the controller
+    (rabbit_walk_set_demand); a Python run of the same table through rabbit.walk gives the
+    same steps (the test allows 1e-12 relative; they agree to the last bit), and the walk
+    follows the demand."""
+    path = build.root / "live.run"
+    text = build.run_file("paper-step").read_text().splitlines()
+    path.write_text("\n".join(f"steps {LIVE_STEPS}" if t.startswith("steps ") else t for t in text))
+    table = "".join(f"{t!r} {v!r} {dv!r}\n" for t, v, dv in DEMAND_TABLE)
+    proc = _run([str(build.program("live_demand")), str(path)], input=table)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    c = np.array([r.split() for r in proc.stdout.splitlines() if not r.startswith("#")], float)
+    py = _python_live_run(path)
+    assert c.shape == py.shape == (LIVE_STEPS, 9)
+    rel = np.abs(c - py) / np.maximum(np.abs(py), 1e-300)
+    assert rel.max() <= 1e-12, rel.max()
+    # the live demand reached the controller: every row of the table labels some step, and
+    # the walked speed rose above 1.25 m/s after the ramp and came back below the start
+    # speed (1.0 m/s) toward the last demand (0.9 m/s)
+    assert {v for _, v, _ in DEMAND_TABLE} <= set(c[:, 3])
+    assert c[:, 2].max() > 1.25 and c[-1, 2] < 0.95
 
 
 def test_two_walkers_interleaved_equal_each_alone(build):

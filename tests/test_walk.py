@@ -16,7 +16,7 @@ from rabbit.knobs import knob_map
 from rabbit.reachable import reachable_range
 from rabbit.scenario import Demand, Scenario, load_scenario
 from rabbit.simulate import simulate
-from rabbit.walk import Config, Core, Walker, WalkError
+from rabbit.walk import Config, Core, ScenarioDriver, Walker, WalkError
 
 pytestmark = requires_gcc
 
@@ -40,11 +40,36 @@ def _config(core, family, v=1.2, **kw):
 
 
 def test_layouts_come_from_the_c_core(core):
-    cfg, sample, step = core.layouts
+    cfg, sample, step, scenario = core.layouts
     assert {"dt", "gains", "family_coeffs", "valid_range"} <= set(cfg.fields)
-    assert cfg.fields["gains"][1] == 16
-    assert sample.fields["x"][1] == 14 and core.sample_dtype.itemsize == 8 * sample.size
+    assert cfg.fields["gains"].length == 16
+    assert sample.fields["x"].length == 14 and core.sample_dtype.itemsize == sample.size
     assert {"t_impact", "average_speed", "saturated", "alpha1"} <= set(step.fields)
+    assert {"demand_kind", "demand_changes", "dist_amplitude"} <= set(scenario.fields)
+    assert not {"demand_kind", "dist_amplitude"} & set(cfg.fields)  # the scenario's, not the
+    # controller's
+
+
+def test_flags_counts_and_enums_are_typed_int(core):
+    """No flag, count or enum of the configuration is a double; the dtype says so."""
+    cfg = core.layouts[0]
+    dtype = cfg.dtype()
+    ints = {
+        "M", "substeps", "reinit_u", "contact_strict", "record", "knob_map", "active",
+        "failure_bits", "valid_knob", "family_n_chart", "family_n_segments", "high_level",
+        "saturation_bisections", "feedback", "critic_enabled",
+    }  # fmt: skip
+    for name in ints:
+        assert dtype[name].base == np.dtype(np.intc), name
+    doubles = set(cfg.fields) - ints
+    assert all(dtype[n].base == np.dtype(np.float64) for n in doubles)
+    scen = core.layouts[3].dtype()
+    for name in ("demand_kind", "demand_n_changes", "dist_first_step", "dist_n_steps"):
+        assert scen[name].base == np.dtype(np.intc), name
+    c = Config(core)
+    assert c["M"] == 5 and isinstance(c["M"], int) and isinstance(c["dt"], float)
+    with pytest.raises(ValueError, match="holds integers"):
+        c["substeps"] = 1.5
 
 
 def test_config_fields_are_named_and_checked(core):
@@ -114,10 +139,12 @@ def test_research_hook_replaces_the_high_level(tmp_path):
 def test_exported_configuration_reads_back_exactly(core, family, tmp_path):
     cfg = _config(core, family)
     text = walk_config.export_text(cfg, ["test"])
-    back = Config(core)
+    back, driver = Config(core), ScenarioDriver(core)
     for line in text.splitlines():
         if line.startswith("#"):
             continue
         name, *values = line.split()
-        back[name] = [float(v) for v in values]
-    assert back.array.tobytes() == cfg.array.tobytes()
+        target = back if name in back.layout.fields else driver
+        target[name] = [float(v) for v in values]
+    assert back.tobytes() == cfg.tobytes()
+    assert driver.tobytes() == cfg.driver.tobytes()

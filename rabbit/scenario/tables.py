@@ -112,7 +112,7 @@ class HighLevel:
 
 @dataclass(frozen=True)
 class Critic:
-    """Critic agent (eq. 31-32) and its rules, run by the C core (generated/rabbit_walk.c).
+    """Critic agent (eq. 31-32) and its rules, run by the C core (core/rabbit_walk_*.c).
 
     E_max: bound on ||(y, dy)|| (rad, rad/s); rate_band [1/s] and error_floor: dead band of
     the d||e||/dt > 0 test; filter_time [s]: low-pass of d||e||/dt; delta_l [s], delta_m

@@ -1,4 +1,4 @@
-"""rabbit.walk: the closed loop's C core (generated/rabbit_walk.c) driven from Python.
+"""rabbit.walk: the closed loop's C core (core/rabbit_walk_*.c) driven from Python.
 
 One `Walker` is one `rabbit_walk` struct of the C core, in memory this object owns (so
 walkers in different threads never share a buffer). Python hands it whole spans: a run goes
@@ -6,8 +6,11 @@ in C until a step ends, an output buffer fills, the run is done or the robot fal
 samples and step records come back in preallocated numpy arrays whose fields the C library
 describes itself (`rabbit_walk_fields`), so nothing here retypes the C layouts.
 
-The configuration is the C struct `rabbit_walk_config`, viewed as named fields
-(`Config`); `rabbit.walk_config` fills it from a scenario.
+The configuration is the C struct `rabbit_walk_config`, viewed as named, typed fields
+(`Config`); the speed demand and disturbance are live inputs, set between ticks
+(`Walker.set_demand`, `run(on_tick=...)`) or by the C scenario driver from a
+`ScenarioDriver` (rabbit_walk_scenario) attached as `Config.driver`; `rabbit.walk_config`
+fills both from a scenario.
 
 A research hook (`high_level = external`): the C core returns every update period, the
 hook gets the `Tick` and sets the `Command` (beta, dbeta, tau_dist) for the next period.
@@ -21,6 +24,8 @@ from ._abi import (
     DEMAND_STEPS,
     DONE,
     FALL_NAMES,
+    FEEDBACK_MEASURED,
+    FEEDBACK_MODEL,
     FELL,
     FULL,
     HL_EXTERNAL,
@@ -31,10 +36,11 @@ from ._abi import (
     PLANT_FUNCTIONS,
     PLANT_PARAM_FUNCTIONS,
     STEP,
+    TICK,
     UPDATE,
     WalkError,
 )
-from .core import Config, Core
+from .core import Config, Core, ScenarioDriver
 from .data import Command, Hook, Tick, WalkFall, WalkOutput
 from .walker import Walker
 
@@ -43,6 +49,8 @@ __all__ = [
     "DEMAND_STEPS",
     "DONE",
     "FALL_NAMES",
+    "FEEDBACK_MEASURED",
+    "FEEDBACK_MODEL",
     "FELL",
     "FULL",
     "HL_EXTERNAL",
@@ -53,11 +61,13 @@ __all__ = [
     "PLANT_FUNCTIONS",
     "PLANT_PARAM_FUNCTIONS",
     "STEP",
+    "TICK",
     "UPDATE",
     "Command",
     "Config",
     "Core",
     "Hook",
+    "ScenarioDriver",
     "Tick",
     "WalkError",
     "WalkFall",

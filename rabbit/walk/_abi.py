@@ -1,5 +1,6 @@
-"""The C core's interface as ctypes sees it (rabbit_walk.h): return codes, modes, the plant
-functions, fall causes, the output struct and the argument and result types of each entry."""
+"""The C core's interface as ctypes sees it (rabbit_walk.h, rabbit_walk_scenario.h): return
+codes, modes, the plant functions, fall causes, the output struct and the argument and result
+types of each entry."""
 
 from __future__ import annotations
 
@@ -7,10 +8,12 @@ import ctypes
 
 from rabbit_codegen.params import N_PLANT_PARAMS as N_PLANT_PARAMS
 
-DONE, FULL, STEP, UPDATE, FELL = 0, 1, 2, 3, 4
+DONE, FULL, STEP, UPDATE, FELL, TICK = 0, 1, 2, 3, 4, 5
 KNOBS_GAIT, KNOBS_FAMILY = 0, 1
 HL_INTERNAL, HL_EXTERNAL = 0, 1
+FEEDBACK_MODEL, FEEDBACK_MEASURED = 0, 1
 DEMAND_STEPS, DEMAND_SINE = 0, 1
+"""rabbit_walk_scenario.h: the scenario driver's demand kinds."""
 
 PLANT_FUNCTIONS = (
     "rabbit_forward_dynamics",
@@ -51,6 +54,7 @@ class Output(ctypes.Structure):
         ("steps_cap", ctypes.c_long),
         ("n_steps", ctypes.c_long),
         ("stop_each_step", ctypes.c_int),
+        ("stop_each_tick", ctypes.c_int),
     ]
 
 
@@ -59,12 +63,18 @@ _D = ctypes.c_double
 
 SIGNATURES = {
     "rabbit_walk_sizeof": (ctypes.c_size_t, []),
-    "rabbit_walk_struct_doubles": (ctypes.c_long, [ctypes.c_int]),
+    "rabbit_walk_struct_size": (ctypes.c_long, [ctypes.c_int]),
     "rabbit_walk_fields": (
         ctypes.c_int,
-        [ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_char_p), _P, _P],
+        [ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_char_p), _P, _P, _P],
     ),
     "rabbit_walk_default_config": (None, [_P]),
+    "rabbit_walk_scenario_default": (None, [_P]),
+    "rabbit_walk_scenario_check": (ctypes.c_char_p, [_P]),
+    "rabbit_walk_set_input": (None, [_P, _P, _P]),
+    "rabbit_walk_set_demand": (None, [_P, _D, _D]),
+    "rabbit_walk_set_step_demand": (None, [_P, _D]),
+    "rabbit_walk_set_disturbance": (None, [_P, _P]),
     "rabbit_walk_init": (ctypes.c_int, [_P, _P, _P]),
     "rabbit_walk_set_state": (
         ctypes.c_int,

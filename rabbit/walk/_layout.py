@@ -1,5 +1,6 @@
 """The C structs as numpy dtypes, from the field tables the C core describes itself
-(`rabbit_walk_fields`), and the growing row buffers the C core writes into."""
+(`rabbit_walk_fields`: name, offset, length and type of each field), and the growing row
+buffers the C core writes into."""
 
 from __future__ import annotations
 
@@ -10,15 +11,37 @@ import numpy as np
 
 from ._abi import WalkError
 
-CONFIG, SAMPLE, STEP_RECORD = 0, 1, 2
-"""The struct tables of rabbit_walk_fields: rabbit_walk_config, _sample, _step."""
+CONFIG, SAMPLE, STEP_RECORD, SCENARIO = 0, 1, 2, 3
+"""The struct tables of rabbit_walk_fields: rabbit_walk_config, _sample, _step, _scenario."""
+
+DOUBLE, INT = 0, 1
+"""Element types of rabbit_walk_fields (rabbit_walk_type)."""
+
+_FORMATS = {DOUBLE: np.dtype(np.float64), INT: np.dtype(np.intc)}
+
+
+@dataclass(frozen=True)
+class Field:
+    """One field of a C struct: offset [bytes], length (elements), element type."""
+
+    offset: int
+    length: int
+    type: int
+
+    @property
+    def dtype(self) -> np.dtype:
+        return _FORMATS[self.type]
+
+    @property
+    def end(self) -> int:
+        return self.offset + self.length * self.dtype.itemsize
 
 
 @dataclass(frozen=True)
 class Layout:
-    """Field name -> (offset, length) in doubles, and the struct's size in doubles."""
+    """Field name -> Field, and the struct's size in bytes."""
 
-    fields: dict[str, tuple[int, int]]
+    fields: dict[str, Field]
     size: int
 
     def dtype(self) -> np.dtype:
@@ -27,32 +50,32 @@ class Layout:
             {
                 "names": names,
                 "formats": [
-                    np.float64 if self.fields[n][1] == 1 else (np.float64, (self.fields[n][1],))
-                    for n in names
+                    f.dtype if f.length == 1 else (f.dtype, (f.length,))
+                    for f in (self.fields[n] for n in names)
                 ],
-                "offsets": [8 * self.fields[n][0] for n in names],
-                "itemsize": 8 * self.size,
+                "offsets": [self.fields[n].offset for n in names],
+                "itemsize": self.size,
             }
         )
 
 
 def read_layout(lib: ctypes.CDLL, which: int) -> Layout:
-    """The layout of struct table `which`; WalkError unless its fields tile the struct."""
+    """The layout of struct table `which`; WalkError unless its fields cover the struct (in
+    order, apart from alignment padding) without overlapping."""
     name = ctypes.c_char_p()
-    off, length = ctypes.c_long(), ctypes.c_long()
-    refs = (ctypes.byref(name), ctypes.byref(off), ctypes.byref(length))
+    off, length, kind = ctypes.c_long(), ctypes.c_long(), ctypes.c_int()
+    refs = (ctypes.byref(name), ctypes.byref(off), ctypes.byref(length), ctypes.byref(kind))
     n = lib.rabbit_walk_fields(which, -1, *refs)
     fields = {}
     for i in range(n):
         lib.rabbit_walk_fields(which, i, *refs)
-        fields[name.value.decode()] = (int(off.value), int(length.value))
-    size = int(lib.rabbit_walk_struct_doubles(which))
-    covered = sorted((o, o + n) for o, n in fields.values())
-    if (
-        covered[0][0] != 0
-        or covered[-1][1] != size
-        or any(a[1] != b[0] for a, b in zip(covered, covered[1:]))
-    ):
+        if kind.value not in _FORMATS:
+            raise WalkError(f"the C core's field table {which}: unknown type {kind.value}")
+        fields[name.value.decode()] = Field(int(off.value), int(length.value), int(kind.value))
+    size = int(lib.rabbit_walk_struct_size(which))
+    spans = sorted((f.offset, f.end, f.dtype.itemsize) for f in fields.values())
+    gaps = [b[0] - a[1] for a, b in zip(spans, spans[1:])] + [size - spans[-1][1]]
+    if spans[0][0] != 0 or any(g < 0 or g >= 8 for g in gaps):
         raise WalkError(f"the C core's field table {which} does not cover its struct")
     return Layout(fields, size)
 

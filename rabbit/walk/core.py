@@ -1,5 +1,6 @@
-"""The C core of one loaded librabbit (`Core`, shared by walkers) and its configuration
-struct rabbit_walk_config as named fields (`Config`)."""
+"""The C core of one loaded librabbit (`Core`, shared by walkers), its configuration struct
+rabbit_walk_config (`Config`) and the scenario driver's rabbit_walk_scenario
+(`ScenarioDriver`) as named, typed fields."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from .. import _paths
 from .._library import Library
 from .._native import build_library, find_compiler
 from ._abi import WalkError, declare
-from ._layout import CONFIG, SAMPLE, STEP_RECORD, read_layout
+from ._layout import CONFIG, INT, SAMPLE, SCENARIO, STEP_RECORD, read_layout
 
 
 class Core:
@@ -23,7 +24,9 @@ class Core:
     def __init__(self, cdll: ctypes.CDLL):
         declare(cdll)
         self.lib = cdll
-        self.layouts = tuple(read_layout(cdll, which) for which in (CONFIG, SAMPLE, STEP_RECORD))
+        self.layouts = tuple(
+            read_layout(cdll, which) for which in (CONFIG, SAMPLE, STEP_RECORD, SCENARIO)
+        )
         self.sample_dtype = self.layouts[SAMPLE].dtype()
         self.step_dtype = self.layouts[STEP_RECORD].dtype()
         self.sizeof = int(cdll.rabbit_walk_sizeof())
@@ -44,34 +47,85 @@ class Core:
         return core
 
 
-class Config:
-    """A rabbit_walk_config as named fields (a float64 array in C layout)."""
+class Struct:
+    """One C struct of a field table as named, typed fields (a one-record numpy array in C
+    layout, filled with the C defaults)."""
+
+    TABLE = CONFIG
+    DEFAULTS = "rabbit_walk_default_config"
+    WHAT = "rabbit_walk_config"
 
     def __init__(self, core: Core):
         self.core = core
-        self.layout = core.layouts[CONFIG]
-        self.array = np.zeros(self.layout.size)
-        core.lib.rabbit_walk_default_config(self.array.ctypes.data)
+        self.layout = core.layouts[self.TABLE]
+        self.record = np.zeros(1, dtype=self.layout.dtype())
+        getattr(core.lib, self.DEFAULTS)(self.record.ctypes.data)
+
+    @property
+    def address(self) -> int:
+        """The struct's address, for the C functions that take it."""
+        return self.record.ctypes.data
 
     def __setitem__(self, name: str, value) -> None:
-        off, n = self._field(name)
-        v = np.asarray(value, dtype=float).ravel(order="F")
-        if v.size > n:
-            raise ValueError(f"config field {name!r} holds {n} values, got {v.size}")
-        self.array[off : off + v.size] = v
+        field = self._field(name)
+        v = np.asarray(value).ravel(order="F")
+        if v.size > field.length:
+            n = field.length
+            raise ValueError(f"{self.WHAT} field {name!r} holds {n} values, got {v.size}")
+        if field.type == INT:
+            as_int = np.asarray(v, dtype=float).astype(np.intc)
+            if not np.array_equal(as_int, np.asarray(v, dtype=float)):
+                raise ValueError(f"{self.WHAT} field {name!r} holds integers, got {value!r}")
+            v = as_int
+        else:
+            v = np.asarray(v, dtype=float)
+        if field.length == 1:
+            self.record[name] = v[0]
+        else:
+            self.record[name][0, : v.size] = v
 
     def __getitem__(self, name: str):
-        off, n = self._field(name)
-        return float(self.array[off]) if n == 1 else self.array[off : off + n].copy()
+        field = self._field(name)
+        value = self.record[name][0]
+        if field.length > 1:
+            return value.copy()
+        return int(value) if field.type == INT else float(value)
 
-    def _field(self, name: str) -> tuple[int, int]:
+    def _field(self, name: str):
         try:
             return self.layout.fields[name]
         except KeyError:
             raise KeyError(
-                f"no field {name!r} in rabbit_walk_config; fields: {', '.join(self.layout.fields)}"
+                f"no field {name!r} in {self.WHAT}; fields: {', '.join(self.layout.fields)}"
             ) from None
 
-    def items(self) -> Iterator[tuple[str, float | np.ndarray]]:
+    def items(self) -> Iterator[tuple[str, int | float | np.ndarray]]:
         for name in self.layout.fields:
             yield name, self[name]
+
+    def tobytes(self) -> bytes:
+        return self.record.tobytes()
+
+
+class ScenarioDriver(Struct):
+    """rabbit_walk_scenario: the demand schedule and disturbance pulses the C scenario driver
+    (rabbit_walk_scenario_input) feeds a walker through its live inputs every tick."""
+
+    TABLE = SCENARIO
+    DEFAULTS = "rabbit_walk_scenario_default"
+    WHAT = "rabbit_walk_scenario"
+
+    def check(self) -> None:
+        problem = self.core.lib.rabbit_walk_scenario_check(self.address)
+        if problem is not None:
+            raise WalkError(f"rabbit_walk_scenario: {problem.decode()}")
+
+
+class Config(Struct):
+    """A rabbit_walk_config as named, typed fields, and the scenario driver that feeds the
+    walker its demand and disturbance (`driver`; None: the caller sets them, e.g.
+    Walker.set_demand between ticks)."""
+
+    def __init__(self, core: Core):
+        super().__init__(core)
+        self.driver: ScenarioDriver | None = None

@@ -21,13 +21,20 @@ from ._abi import (
     N_PLANT_PARAMS,
     PLANT_FUNCTIONS,
     PLANT_PARAM_FUNCTIONS,
+    TICK,
     UPDATE,
     Output,
     WalkError,
 )
 from ._layout import Rows, ptr
-from .core import Config, Core
+from .core import Config, Core, ScenarioDriver
 from .data import Command, Hook, Tick, WalkFall, WalkOutput
+
+
+def _copy(driver: ScenarioDriver) -> ScenarioDriver:
+    twin = ScenarioDriver(driver.core)
+    twin.record[...] = driver.record
+    return twin
 
 
 class Walker:
@@ -41,9 +48,15 @@ class Walker:
         self._mem = np.zeros(core.sizeof // 8 + 8)
         self._w = self._mem.ctypes.data
         x = None if x0 is None else np.ascontiguousarray(x0, dtype=float)
-        rc = core.lib.rabbit_walk_init(self._w, config.array.ctypes.data, ptr(x))
+        rc = core.lib.rabbit_walk_init(self._w, config.address, ptr(x))
         if rc != 0:
             raise WalkError(f"rabbit_walk_init: {self._strerror(rc)}: {self._detail()}")
+        self._driver = config.driver
+        if self._driver is not None:  # the C scenario driver feeds the live inputs every tick
+            self._driver.check()
+            self._driver = _copy(self._driver)  # owned by this walker, as the C side keeps it
+            fn = ctypes.cast(core.lib.rabbit_walk_scenario_input, ctypes.c_void_p)
+            core.lib.rabbit_walk_set_input(self._w, fn, self._driver.address)
         self._one = np.zeros(1, dtype=core.sample_dtype)
 
     def _strerror(self, rc: int) -> str:
@@ -117,6 +130,16 @@ class Walker:
         db = None if dbeta is None else np.asfortranarray(dbeta, dtype=float)
         t = None if tau is None else np.ascontiguousarray(tau, dtype=float)
         self.core.lib.rabbit_walk_command(self._w, ptr(b), ptr(db), ptr(t))
+
+    def set_demand(self, v: float, dv: float = 0.0) -> None:
+        """The live speed demand [m/s] and its rate [m/s^2] from the next tick on
+        (rabbit_walk_set_demand; the step's record reports v)."""
+        self.core.lib.rabbit_walk_set_demand(self._w, float(v), float(dv))
+
+    def set_disturbance(self, tau=None) -> None:
+        """A joint disturbance (4 torques [N m]) from the next tick on; None: none."""
+        t = None if tau is None else np.ascontiguousarray(tau, dtype=float).reshape(4)
+        self.core.lib.rabbit_walk_set_disturbance(self._w, ptr(t))
 
     def knobs(self, k) -> tuple[np.ndarray, float, np.ndarray]:
         """(beta, F, dF/dk) of the knob map at k."""
@@ -211,18 +234,22 @@ class Walker:
         *,
         hook: Hook | None = None,
         on_step: Callable[[np.ndarray], None] | None = None,
+        on_tick: Callable[[Walker], None] | None = None,
         chunk: int = 16384,
     ) -> WalkOutput:
         """Walk until n_steps steps are closed, t_end, or a fall.
 
         hook: an external high level, called at every UPDATE with (Tick, Command); on_step:
-        called with the step records closed so far (for progress). Ctrl-C between two C
-        spans (each at most one step) returns what was computed, `interrupted` set.
+        called with the step records closed so far (for progress); on_tick: called with this
+        walker after every tick, to set live inputs (set_demand, set_disturbance) for the
+        next one. Ctrl-C between two C spans (each at most one step) returns what was
+        computed, `interrupted` set.
         """
         core = self.core
         samples, steps = Rows(core.sample_dtype, chunk), Rows(core.step_dtype, 64)
         out = Output()
         out.stop_each_step = 1 if on_step is not None else 0
+        out.stop_each_tick = 1 if on_tick is not None else 0
         n_limit = -1 if n_steps is None else int(n_steps)
         interrupted = False
         cmd = None
@@ -248,6 +275,8 @@ class Walker:
                     if hook is None:
                         raise WalkError("the C core asks for an external high level: give hook")
                     cmd = self._call_hook(hook, cmd)
+                elif rc == TICK:
+                    on_tick(self)
                 elif rc in (DONE, FELL):
                     break
         except KeyboardInterrupt:
