@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -71,3 +72,32 @@ def test_a_core_edit_rebuilds_without_casadi_or_regeneration(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.splitlines() == ["the robot fell (edited core)", "False"]
     assert _digest(GENERATED_DIR) == before
+
+
+def _functions(text: str) -> list[tuple[str, int]]:
+    """(signature's first line, length in lines) of each top-level function definition: a
+    line at column 0 that is not a declaration, a type or a table, through the line `}`."""
+    lines = text.splitlines()
+    found, head, start = [], None, None
+    for i, line in enumerate(lines):
+        if start is None:
+            if line[:1].isalpha() and not re.match(r"(typedef|struct|enum|static const)\b", line):
+                head = i
+            if head is not None and line.rstrip().endswith("{"):
+                start, head = head, None
+            elif line.rstrip().endswith(";"):
+                head = None
+        elif line == "}":
+            found.append((lines[start], i - start + 1))
+            start = None
+    return found
+
+
+def test_units_are_small_and_functions_fit_a_screen():
+    """No unit of the core is over 500 lines; no function over 60."""
+    for path in sorted(CORE.glob("rabbit_walk*.[ch]")):
+        text = path.read_text()
+        assert text.count("\n") <= 500, path.name
+        long = [(head, n) for head, n in _functions(text) if n > 60]
+        assert not long, (path.name, long)
+    assert len(_functions((CORE / "rabbit_walk_loop.c").read_text())) >= 10  # the parser works

@@ -92,6 +92,29 @@ def test_bad_configuration_is_refused_with_its_reason(core, family):
         Walker(family.library, cfg)
 
 
+def test_bad_scenario_is_refused_with_its_reason(core, family):
+    cfg = _config(core, family)
+    cfg.driver["demand_n_changes"] = 65
+    with pytest.raises(WalkError, match="demand_n_changes must be in 0..RABBIT_WALK_CHANGES_MAX"):
+        Walker(family.library, cfg)
+
+
+def test_the_demand_is_a_live_input(core, family):
+    """Without the scenario driver the walker holds its start speed; the same schedule set
+    tick by tick from Python through set_demand walks exactly as the C scenario driver."""
+    cfg = _config(core, family, v=1.2)
+    driven = Walker(family.library, cfg).run(4)
+    held = _config(core, family, v=1.2)
+    held.driver = None
+    out = Walker(family.library, held).run(4)
+    assert len(set(out.steps["v_desired"])) == 1 and out.steps["v_desired"][0] != 1.2
+    live = Walker(family.library, held)
+    live.set_demand(1.2)
+    by_hand = live.run(4, on_tick=lambda w: w.set_demand(1.2))
+    assert by_hand.steps.tobytes() == driven.steps.tobytes()
+    assert not np.array_equal(out.steps["pace"], driven.steps["pace"])
+
+
 def test_walkers_in_threads_equal_serial_runs(core, family):
     """Each walker owns its struct and work arrays; ctypes releases the GIL in the C run."""
     speeds = (0.8, 1.2, 1.5, 1.0)
