@@ -50,7 +50,7 @@
  *
  * Use:
  *   rabbit_walk_config cfg;  rabbit_walk_default_config(&cfg);  ... set fields ...
- *   static rabbit_walk w;    (121 KB: static or on the heap, not on a small stack)
+ *   static rabbit_walk w;    (120 KB: static or on the heap, not on a small stack)
  *   rabbit_walk_init(&w, &cfg, NULL);          start on the orbit of the start knobs
  *   while ((rc = rabbit_walk_run(&w, n_steps, INFINITY, &out)) == RABBIT_WALK_FULL ||
  *          rc == RABBIT_WALK_STEP) { read out.samples / out.steps; reset out.n_* }

@@ -22,7 +22,7 @@ typedef struct {
   long n;
 } run;
 
-static rabbit_walk wa, wb; /* static: 121 KB each */
+static rabbit_walk wa, wb; /* static: 120 KB each */
 static run alone_a, alone_b, both_a, both_b;
 static char comments[4096];
 

@@ -21,7 +21,7 @@
 #define SAMPLES 4096
 #define STEPS 64
 
-static rabbit_walk walker; /* 121 KB: static, not on the stack */
+static rabbit_walk walker; /* 120 KB: static, not on the stack */
 static rabbit_walk_sample samples[SAMPLES];
 static rabbit_walk_step steps[STEPS];
 static rabbit_walk_config cfg;

@@ -13,6 +13,7 @@ generated name can never resolve to a libc function.
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import os
 import shutil
@@ -57,16 +58,26 @@ def core_sources(core: Path | None = None) -> list[Path]:
     return sorted((core or _paths.core_dir()).glob(f"{CORE_GLOB}.c"))
 
 
+def generated_files(gen_dir: Path, suffix: str) -> list[Path]:
+    """The generated files of gen_dir ending in suffix: those its manifest lists (a stray
+    file, e.g. a stale copy left in a build folder, is never compiled), else rabbit_*."""
+    manifest = gen_dir / "manifest.json"
+    if manifest.is_file():
+        names = json.loads(manifest.read_text()).get("files", {})
+        return sorted(gen_dir / n for n in names if n.endswith(suffix))
+    return sorted(gen_dir.glob(f"rabbit_*{suffix}"))
+
+
 def sources(gen_dir: Path, core: Path | None = None) -> list[Path]:
     """The generated kernels of gen_dir, then the closed-loop core's units."""
-    return sorted(gen_dir.glob("rabbit_*.c")) + core_sources(core)
+    return generated_files(gen_dir, ".c") + core_sources(core)
 
 
 def library_hash(gen_dir: Path, compiler: str, core: Path | None = None) -> str:
     core = core or _paths.core_dir()
     h = hashlib.sha256()
     h.update(compiler.encode() + b"\0" + " ".join(CFLAGS).encode() + b"\0")
-    headers = sorted(gen_dir.glob("rabbit_*.h")) + sorted(core.glob(f"{CORE_GLOB}.h"))
+    headers = generated_files(gen_dir, ".h") + sorted(core.glob(f"{CORE_GLOB}.h"))
     for path in sources(gen_dir, core) + headers:
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:24]
@@ -75,7 +86,7 @@ def library_hash(gen_dir: Path, compiler: str, core: Path | None = None) -> str:
 def build_library(gen_dir: Path, cache: Path, compiler: str, *, verbose: bool = True) -> Path:
     """Path of the shared library for gen_dir's C, compiling it if it is not cached."""
     core = _paths.core_dir()
-    if not sorted(gen_dir.glob("rabbit_*.c")):
+    if not generated_files(gen_dir, ".c"):
         raise BuildError(f"no rabbit_*.c files in {gen_dir}: run `make generate`")
     if not core_sources(core):
         raise BuildError(f"no closed-loop core ({CORE_GLOB}.c) in {core}")

@@ -101,3 +101,18 @@ def test_units_are_small_and_functions_fit_a_screen():
         long = [(head, n) for head, n in _functions(text) if n > 60]
         assert not long, (path.name, long)
     assert len(_functions((CORE / "rabbit_walk_loop.c").read_text())) >= 10  # the parser works
+
+
+def test_a_stale_core_copy_beside_the_kernels_is_not_compiled(tmp_path):
+    """A build folder may keep a stale generated/rabbit_walk.c of an older layout: the runtime
+    compiles the kernels its manifest lists and the core from core/ only."""
+    from rabbit import _native
+
+    gen = tmp_path / "generated"
+    shutil.copytree(GENERATED_DIR, gen, ignore=shutil.ignore_patterns("build"))
+    (gen / "rabbit_walk.c").write_text("#error stale copy\n")
+    names = [p.name for p in _native.sources(gen, CORE)]
+    manifest = json.loads((gen / "manifest.json").read_text())
+    kernels = sorted(n for n in manifest["files"] if n.endswith(".c"))
+    assert names[: len(kernels)] == kernels and "rabbit_walk.c" not in names
+    assert names[len(kernels) :] == [p.name for p in sorted(CORE.glob("rabbit_walk*.c"))]
