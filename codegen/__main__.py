@@ -1,4 +1,6 @@
-"""python -m rabbit_codegen [--model NAME|FILE] [--out DIR]: regenerate the C code."""
+"""python -m rabbit_codegen [--model NAME|FILE] [--out DIR]: regenerate the C code.
+
+FILE: a .toml model file or a .urdf walker (translated to its model file in the cache)."""
 
 from __future__ import annotations
 
@@ -8,12 +10,15 @@ import time
 from pathlib import Path
 
 from .generate import DEFAULT_OUT, generate
+from .model_files import resolve_model_file
 from .params import ModelFileError
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rabbit_codegen", description=__doc__)
-    parser.add_argument("--model", default="rabbit", help="built-in model name or .toml path")
+    parser.add_argument(
+        "--model", default="rabbit", help="built-in model name, .toml or .urdf path"
+    )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
     parser.add_argument("--debug", action="store_true", help="tracebacks for errors")
     args = parser.parse_args(argv)
@@ -24,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     start = time.perf_counter()
     try:
-        result = generate(args.model, args.out)
+        result = generate(resolve_model_file(args.model), args.out)
     except ModelFileError as exc:
         if args.debug:
             raise

@@ -1,8 +1,8 @@
 """rabbit: compiled hybrid dynamics and hierarchical speed control of the biped RABBIT."""
 
+from rabbit_codegen.model_files import load_model_file as load_model_params
 from rabbit_codegen.params import ModelFileError as ModelFileError
 from rabbit_codegen.params import ModelParams as ModelParams
-from rabbit_codegen.params import load_model as load_model_params
 
 from ._cli import InputError as InputError
 from ._library import StaleGeneratedCodeError as StaleGeneratedCodeError

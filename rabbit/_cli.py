@@ -29,6 +29,7 @@ def _input_errors() -> tuple[type[BaseException], ...]:
     from ._library import MissingCasadiError, StaleGeneratedCodeError
     from ._native import BuildError
     from .gait import InvalidGaitError, UnknownGaitError
+    from .gait.model_record import GaitModelError
     from .scenario import ScenarioError
 
     return (
@@ -36,6 +37,7 @@ def _input_errors() -> tuple[type[BaseException], ...]:
         ScenarioError,
         UnknownGaitError,
         InvalidGaitError,
+        GaitModelError,
         ModelFileError,
         StaleGeneratedCodeError,
         MissingCasadiError,

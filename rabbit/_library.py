@@ -16,7 +16,8 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rabbit_codegen.params import ModelParams, codegen_sources_hash, load_model
+from rabbit_codegen.model_files import load_model_file
+from rabbit_codegen.params import ModelParams, codegen_sources_hash
 
 from . import _paths
 from ._binding import CasadiFunction, NativeFunction
@@ -166,10 +167,11 @@ def clear_cache() -> None:
 
 
 def load_library(model: str | Path = "rabbit", backend: str = "auto") -> Library:
-    """The verified, bound generated functions of `model` (cached per model and backend)."""
+    """The verified, bound generated functions of `model` (a built-in name, a .toml or a
+    .urdf path; cached per model and backend)."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
-    p = load_model(model)
+    p = load_model_file(model, _paths.cache_dir())
     key = (p.sha256, backend)
     if key in _CACHE:
         return _CACHE[key]

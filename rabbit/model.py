@@ -70,7 +70,7 @@ class Model:
 
     @classmethod
     def load(cls, model: str | Path = "rabbit", *, backend: str = "auto") -> Model:
-        """Load a built-in model by name ("rabbit", "rabbit-uniform") or a TOML file.
+        """Load a built-in model by name ("rabbit", "rabbit-uniform"), a .toml or a .urdf file.
 
         backend: "auto" (compiled C, CasADi if no compiler), "native" or "casadi".
         """

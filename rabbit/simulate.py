@@ -95,6 +95,7 @@ def simulate(
     export_c: str | Path | None = None,
     plant: str | None = None,
     mujoco_timestep: float | None = None,
+    model: str | Path | None = None,
 ) -> dict:
     """Run a scenario; write its files into `out` (if given); return the summary dict.
 
@@ -105,6 +106,9 @@ def simulate(
     (examples/walker.c), which then prints the same steps. `plant`: the plant engine
     ("rigid" or "mujoco", rabbit.mujoco.plant), overriding the scenario's plant.engine;
     `mujoco_timestep` [s]: MuJoCo's step (default rabbit.mujoco.mjcf.TIMESTEP, 0.1 ms).
+    `model`: the robot the controller is designed for (a built-in name, a .toml or a .urdf
+    path), overriding the scenario's top-level `model`; its gait must have been optimized
+    for it (a gait file records its model's hash). `[plant] model` stays the plant's own.
 
     `out` is written atomically (docs/results.md): the files go into a temporary folder
     beside it, which replaces `out` when the run is complete. A run that fails or is
@@ -128,7 +132,7 @@ def simulate(
         out = out_dir(out, replaced=True)
     if figures and animation:
         check_animation_steps(animation_steps, n_steps)
-    g = load_gait(gait or sc.gait)
+    g = load_gait(gait or sc.gait, model=model or sc.model)
     knobs = knob_map(g, sc.high_level)
     if "pace" in sc.knobs and not isinstance(g, GaitFamily):
         raise ScenarioError(
@@ -266,12 +270,16 @@ def _write_partial(res: RunResults, out: Path, extra: dict) -> Path:
 
 
 def _export(cfg, sc: Scenario, g, n_steps: int, path) -> None:
-    """The run's configuration for examples/walker.c (rabbit.walk_config.export_text)."""
+    """The run's configuration for examples/walker.c (rabbit.walk_config.export_text),
+    whose library must be built from the model's generated C (named in the header)."""
+    p = g.library.params
     text = walk_config.export_text(
         cfg,
         [
             f"rabbit C-core run: scenario {sc.name}, gait {g.name} (M = {g.M}), {n_steps} steps",
             "written by `python -m rabbit.simulate --export-c`; run it with examples/walker.c",
+            f"model '{p.name}' ({p.source}); build examples/walker.c on its generated C: "
+            f"make -C examples RABBIT={g.library.generated_dir}",
         ],
     )
     try:
@@ -302,6 +310,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="output directory")
     parser.add_argument("--steps", type=int, default=None, help="override the number of steps")
     parser.add_argument("--gait", default=None, help="nominal gait (paper, low-torque, path)")
+    parser.add_argument(
+        "--model",
+        default=None,
+        metavar="NAME|PATH",
+        help="the controller's robot: built-in name, .toml or .urdf (default: the scenario's)",
+    )
     parser.add_argument("--no-figures", action="store_true")
     parser.add_argument("--no-animation", action="store_true")
     parser.add_argument(
@@ -350,6 +364,7 @@ def main(argv: list[str] | None = None) -> int:
             export_c=args.export_c,
             plant=args.plant,
             mujoco_timestep=args.mujoco_timestep,
+            model=args.model,
         )
         print(format_summary(summary))
         print(f"results in {args.out}/ (steps.csv, trajectory.npz, summary.json, figures)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from .._cli import InputError, Parser, out_dir, out_file
@@ -92,14 +93,15 @@ def _gait_text(beta) -> str:
 
 
 def _export(args) -> int:
-    """Reads the gait file only: no compiled library is needed (nor built)."""
+    """A single gait: the file only. A family: its spline table, from the model's library
+    (which checks that the family was optimized for --model)."""
     out = out_file(args.out) if args.out is not None else None
     path = gait_path(args.gait)
     data = read_gait_file(path)
     if data.get("kind") == "family":
         from .family import GaitFamily
 
-        text = GaitFamily.from_file(path).table_text()
+        text = GaitFamily.from_file(path, model=args.model).table_text()
     else:
         text = _gait_text(data["beta"])
     if out is None:
@@ -109,7 +111,33 @@ def _export(args) -> int:
     return 0
 
 
+def _optimize_paths(args, names: list[str]) -> dict[str, Path]:
+    """Where each target's gait file goes: --out FILE.json (one target) or --out DIR.
+
+    The committed gaits (rabbit/gaits/) are RABBIT's: another model needs an --out."""
+    from rabbit_codegen.model_files import load_model_file
+
+    load_model_file(args.model)  # a bad model file: one error line before any work
+    out = args.out
+    if out is None:
+        if args.model != "rabbit":
+            raise InputError(
+                f"--model {args.model}: give --out FILE.json or --out DIR (rabbit/gaits/ holds "
+                "RABBIT's committed gaits)"
+            )
+        out = GAITS_DIR
+    if out.suffix == ".json":
+        if len(names) != 1:
+            raise InputError(f"--out {out}: a file takes one target; give a folder for {names}")
+        return {names[0]: out_file(out)}
+    out_dir(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return {name: out / f"{name}.json" for name in names}
+
+
 def _optimize(args) -> int:
+    from dataclasses import replace
+
     from .._library import require_casadi
 
     require_casadi("gait optimization (IPOPT)")
@@ -120,43 +148,43 @@ def _optimize(args) -> int:
     names = known if args.gait == "all" else [args.gait]
     unknown = [n for n in names if n not in known]
     if unknown:
-        print(
-            f"error: unknown gait target(s) {unknown}; known: {', '.join(known)}", file=sys.stderr
-        )
-        return 2
+        raise InputError(f"unknown gait target(s) {unknown}; known: {', '.join(known)}")
+    paths = _optimize_paths(args, names)
     status = 0
-    out_dir(args.out)
-    args.out.mkdir(parents=True, exist_ok=True)
     for name in names:
         if name in FAMILIES:
-            status = max(status, _optimize_family(FAMILIES[name], args.out))
+            target = replace(FAMILIES[name], model=args.model)
+            status = max(status, _optimize_family(target, paths[name]))
             continue
+        start = time.perf_counter()
         try:
-            result = optimize(TARGETS[name], verbose=args.verbose)
+            result = optimize(replace(TARGETS[name], model=args.model), verbose=args.verbose)
         except GaitOptimizationError as exc:
             print(f"error: {exc}\n  nothing written for '{name}'", file=sys.stderr)
             status = 1
             continue
-        path = args.out / f"{name}.json"
-        result.write(path)
-        print(f"wrote {path}")
+        result.write(paths[name])
+        print(f"wrote {paths[name]} ({time.perf_counter() - start:.1f} s)")
     return status
 
 
-def _optimize_family(target, out: Path) -> int:
+def _optimize_family(target, path: Path) -> int:
     from .family_optimize import build_family, write_members
     from .optimize import GaitOptimizationError
 
+    start = time.perf_counter()
     try:
-        members = build_family(target)
+        members, ends = build_family(target)
     except GaitOptimizationError as exc:
         print(f"error: {exc}\n  nothing written for '{target.name}'", file=sys.stderr)
         return 1
-    path = out / f"{target.name}.json"
-    write_members(members, target, path)
+    write_members(members, target, path, ends)
     print(
-        f"wrote {path} ({len(members)} members, {members[0].speed:.3f}-{members[-1].speed:.3f} m/s)"
+        f"wrote {path} ({len(members)} members, {members[0].speed:.3f}-{members[-1].speed:.3f} "
+        f"m/s, {time.perf_counter() - start:.0f} s)"
     )
+    for end in ("bottom", "top"):
+        print(f"  {end}: {ends.get(end, '-')}")
     return 0
 
 
@@ -182,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("report", help="print the nominal gait and its margins", parents=[common])
     rep.add_argument("--gait", default="paper", help="committed gait name or JSON path")
-    rep.add_argument("--model", default="rabbit")
+    rep.add_argument("--model", default="rabbit", help="built-in name, .toml or .urdf path")
     rep.add_argument("--json", action="store_true", help="machine-readable output")
     rep.add_argument(
         "--figure", type=Path, default=None, help="a gait family: write its figure (PNG) here"
@@ -192,12 +220,20 @@ def main(argv: list[str] | None = None) -> int:
         "optimize", help="rerun the nominal gait optimization (IPOPT)", parents=[common]
     )
     opt.add_argument("--gait", default="all", help="target name or 'all'")
-    opt.add_argument("--out", type=Path, default=GAITS_DIR)
+    opt.add_argument(
+        "--model", default="rabbit", help="the robot: built-in name, .toml or .urdf path"
+    )
+    opt.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="FILE.json (one target) or folder (default for RABBIT: rabbit/gaits/)",
+    )
     opt.add_argument("--verbose", action="store_true")
     opt.set_defaults(run=_optimize)
     atl = sub.add_parser("atlas", help="speed and validity over a grid of beta_c", parents=[common])
     atl.add_argument("--gait", default="paper")
-    atl.add_argument("--model", default="rabbit")
+    atl.add_argument("--model", default="rabbit", help="built-in name, .toml or .urdf path")
     atl.add_argument("--out", type=Path, required=True)
     atl.add_argument("--n", type=int, default=41, help="grid points per axis")
     atl.set_defaults(run=_atlas)
@@ -208,6 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     exp.add_argument("--gait", default="paper", help="committed gait name or JSON path")
     exp.add_argument("--out", type=Path, default=None, help="file (default: stdout)")
+    exp.add_argument("--model", default="rabbit", help="built-in name, .toml or .urdf path")
     exp.set_defaults(run=_export)
     args = parser.parse_args(argv)
     return run_cli(lambda: args.run(args), getattr(args, "debug", False))

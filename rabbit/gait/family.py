@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .._library import Library, load_library
+from .model_record import check_gait_model
 from .single import Gait, Limits
 from .spline import natural_cubic_spline
 
@@ -74,6 +75,7 @@ class GaitFamily:
         self.name = name
         self.meta = meta or {}
         self._lib = library or load_library(model)
+        check_gait_model(self.meta, self._lib.params, f"gait family '{name}'")
         pre = f"rabbit_gait_m{self.M}"
         if f"{pre}_family" not in self._lib:
             raise ValueError(f"no generated family functions for M = {self.M}")

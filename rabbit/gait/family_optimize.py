@@ -54,6 +54,7 @@ class FamilyTarget:
     proximity: float = 5.0
     samples_per_segment: int = 12
     smoothing_sweeps: int = 2
+    model: str = "rabbit"  # the robot (built-in name, .toml or .urdf path)
 
 
 def delta2_bound(family: FamilyTarget, speed: float) -> float:
@@ -80,6 +81,7 @@ def member_target(family: FamilyTarget, speed: float) -> GaitTarget:
         proximity=family.proximity,
         robust_speed=family.robust_speed,
         delta2_max=delta2_bound(family, speed),
+        model=family.model,
     )
 
 
@@ -146,9 +148,19 @@ def _ladder(start: float, end: float, family: FamilyTarget) -> list[float]:
     return out
 
 
-def continue_branch(solver: _Solver, z: np.ndarray, speeds: list[float], log) -> list[Member]:
+def continue_branch(
+    solver: _Solver,
+    z: np.ndarray,
+    speeds: list[float],
+    log,
+    ends: dict | None = None,
+    end: str = "",
+) -> list[Member]:
     """Members along `speeds` from z; stops at the first speed with no valid member, after
-    one retry at half the distance."""
+    one retry at half the distance. ends[end]: why it stopped (or that it reached the end
+    of the ladder)."""
+    ends = {} if ends is None else ends
+    ends[end] = f"reached the ladder's end ({speeds[-1] if speeds else '-'} m/s)"
     members: list[Member] = []
     last = None
     for v in speeds:
@@ -157,6 +169,7 @@ def continue_branch(solver: _Solver, z: np.ndarray, speeds: list[float], log) ->
         except GaitOptimizationError as exc:
             if last is None:
                 log(f"[family]   {exc}; the branch ends")
+                ends[end] = str(exc)
                 break
             mid = round(0.5 * (last + v), 6)
             try:
@@ -166,6 +179,7 @@ def continue_branch(solver: _Solver, z: np.ndarray, speeds: list[float], log) ->
                 m, z_new = solver.member(z_mid, v)
             except GaitOptimizationError as exc2:
                 log(f"[family]   {exc2}; the branch ends")
+                ends[end] = str(exc2)
                 break
         members.append(m)
         z, last = z_new, v
@@ -182,11 +196,20 @@ def optimize_members(family: FamilyTarget, log=print) -> list[Member]:
     """The ladder: start member, then the upward and downward branches."""
     start = np.array(json.loads((GAITS_DIR / f"{family.start_from}.json").read_text())["beta"])
     solver = _Solver(family)
-    log(f"[family] start from '{family.start_from}' at {family.start_speed} m/s")
+    log(
+        f"[family] model '{family.model}': start from '{family.start_from}' at "
+        f"{family.start_speed} m/s"
+    )
     m0, z0 = solver.member(free_data_vector(start), family.start_speed)
-    up = continue_branch(solver, z0, _ladder(family.start_speed, family.top, family), log)
-    down = continue_branch(solver, z0, _ladder(family.start_speed, family.bottom, family), log)
-    return sorted(down + [m0] + up, key=lambda m: m.speed)
+    ends: dict[str, str] = {}
+    up = continue_branch(
+        solver, z0, _ladder(family.start_speed, family.top, family), log, ends, "top"
+    )
+    down = continue_branch(
+        solver, z0, _ladder(family.start_speed, family.bottom, family), log, ends, "bottom"
+    )
+    members = sorted(down + [m0] + up, key=lambda m: m.speed)
+    return members, ends
 
 
 def refine(
@@ -250,26 +273,36 @@ def dense_scan(members: list[Member], family: FamilyTarget):
     """(pace, valid, friction) of the interpolated family (compiled C) at the samples."""
     from . import family as fam
 
-    gf = fam.GaitFamily([asdict(m) for m in members], name=family.name)
+    gf = fam.GaitFamily([asdict(m) for m in members], name=family.name, model=family.model)
     out = gf.scan(family.samples_per_segment)
     return out["pace"], out["valid"], out["friction"]
 
 
-def build_family(family: FamilyTarget = FamilyTarget(), log=print) -> list[Member]:
-    """The ladder of members, then refinement until the dense scan is valid everywhere."""
-    members = smooth(optimize_members(family, log), family, log, sweeps=family.smoothing_sweeps)
-    return refine(members, family, log, scan=lambda ms: dense_scan(ms, family))
+def build_family(
+    family: FamilyTarget = FamilyTarget(), log=print
+) -> tuple[list[Member], dict[str, str]]:
+    """The ladder of members, then refinement until the dense scan is valid everywhere;
+    also why each end of the ladder stopped ({"top": ..., "bottom": ...})."""
+    members, ends = optimize_members(family, log)
+    members = smooth(members, family, log, sweeps=family.smoothing_sweeps)
+    return refine(members, family, log, scan=lambda ms: dense_scan(ms, family)), ends
 
 
-def write_members(members: list[Member], family: FamilyTarget, path: Path) -> None:
+def write_members(
+    members: list[Member], family: FamilyTarget, path: Path, ends: dict | None = None
+) -> None:
+    from .model_record import model_record
+
     data = {
         "name": family.name,
         "kind": "family",
+        "model": model_record(family.model),
         "M": family.M,
         "nominal_speed": family.start_speed,
         "interpolation": "natural cubic spline of the family chart over the member speeds",
         "target": asdict(family),
         "report": [m.summary() for m in members],
+        "ends": ends or {},
         "members": [asdict(m) for m in members],
     }
     path.write_text(json.dumps(data, indent=1) + "\n")

@@ -24,6 +24,7 @@ import numpy as np
 from rabbit_codegen import zero_dynamics
 from rabbit_codegen.params import ModelParams
 
+from .model_record import model_record
 from .optimize_problem import GaitProblem
 from .optimize_start import (
     elevate_degree,
@@ -80,7 +81,11 @@ def solve_at(
     leftover slack or a failed hard solve raises GaitOptimizationError naming `what`."""
     z2, slack, _ = prob.solve_elastic(z, speed, verbose=verbose, z_ref=z_ref)
     if slack > 1e-5:
-        raise GaitOptimizationError(f"{what}: no feasible gait at {speed} m/s (slack {slack:.3g})")
+        viol = sorted(prob.violations(z2, speed).items(), key=lambda kv: -kv[1])
+        binding = ", ".join(f"{k} {v:.3g}" for k, v in viol[:3] if v > 1e-6) or "none"
+        raise GaitOptimizationError(
+            f"{what}: no feasible gait at {speed} m/s (slack {slack:.3g}; violated: {binding})"
+        )
     z3, st = prob.solve(z2, speed, verbose=verbose, z_ref=z_ref)
     if not st["success"]:
         raise GaitOptimizationError(f"{what} at {speed} m/s: {st['return_status']}")
@@ -150,4 +155,5 @@ def optimize(target: GaitTarget, *, verbose: bool = False, log=print) -> GaitRes
             "iterations": int(st["iter_count"]),
             "casadi": ca.__version__,
         },
+        model=model_record(prob.p) | {"source": str(target.model)},
     )

@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 
 from rabbit_codegen import vhc, zero_dynamics
-from rabbit_codegen.params import load_model
+from rabbit_codegen.model_files import load_model_file
 from rabbit_codegen.quadrature import integration_matrix
 
 from .optimize_constraints import elastic_nlp, gait_rows, phase1_rows
@@ -33,7 +33,7 @@ class GaitProblem:
 
     def __init__(self, target: GaitTarget):
         self.t = target
-        self.p = load_model(target.model)
+        self.p = load_model_file(target.model)
         M = target.M
         self.nodes = zero_dynamics.node_functions(M, self.p)
         z = ca.MX.sym("z", 5 + 4 * (M - 2))

@@ -59,6 +59,7 @@ class GaitResult:
     valid: bool
     violations: list
     solver: dict = field(default_factory=dict)
+    model: dict = field(default_factory=dict)  # rabbit.gait.model_record
 
     def write(self, path: Path) -> None:
         path.write_text(json.dumps(asdict(self), indent=2) + "\n")

@@ -17,6 +17,7 @@ from rabbit_codegen.constants import (
 )
 
 from .._library import Library, load_library
+from .model_record import check_gait_model
 
 GAITS_DIR = Path(__file__).resolve().parent.parent / "gaits"
 REASON_TEXT = dict(REASONS)
@@ -165,6 +166,7 @@ class Gait:
         self.name = name
         self.meta = meta or {}
         self._lib = library or load_library(model)
+        check_gait_model(self.meta, self._lib.params, f"gait '{name}'")
         prefix = f"rabbit_gait_m{self.M}"
         if f"{prefix}_speed" not in self._lib:
             degrees = sorted(

@@ -90,7 +90,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from rabbit_codegen.params import ModelParams, load_model
+from rabbit_codegen.model_files import load_model_file as load_model
+from rabbit_codegen.params import ModelParams
 
 from .._cli import InputError, Parser, out_file
 from .._cli import run as run_cli
@@ -313,7 +314,9 @@ def main(argv: list[str] | None = None) -> int:
         description="Write the MuJoCo (MJCF) model of a RABBIT model file.",
     )
     parser.add_argument("file", type=Path, help="the .xml file to write")
-    parser.add_argument("--model", default="rabbit", help="built-in model name or TOML path")
+    parser.add_argument(
+        "--model", default="rabbit", help="built-in model name, .toml or .urdf path"
+    )
     parser.add_argument("--friction", type=float, default=0.7, help="foot friction mu")
     parser.add_argument("--torque-limit", type=float, default=150.0, help="motor limit [N m]")
     parser.add_argument("--timestep", type=float, default=TIMESTEP, help="MuJoCo timestep [s]")

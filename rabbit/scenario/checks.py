@@ -135,7 +135,8 @@ def _check_table(path, name, obj) -> None:
                     'engine = "rigid"',
                 ) from None
         if obj.model != "":
-            from rabbit_codegen.params import ModelFileError, load_model
+            from rabbit_codegen.model_files import load_model_file as load_model
+            from rabbit_codegen.params import ModelFileError
 
             try:
                 load_model(obj.model)

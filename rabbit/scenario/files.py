@@ -33,7 +33,7 @@ _TABLES = {
     "disturbance": Disturbance,
     "plant": Plant,
 }
-_TOP = ("name", "description", "gait", "steps", "knobs", "torque_limit", *_TABLES)
+_TOP = ("name", "description", "gait", "model", "steps", "knobs", "torque_limit", *_TABLES)
 
 
 def _table(path, name, cls, raw):
@@ -120,11 +120,19 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if "name" not in raw or not isinstance(raw["name"], str) or not raw["name"]:
         raise _err(path, "name", "missing or not a non-empty string")
     kw: dict = {"name": raw["name"], "source": str(path)}
-    for key in ("description", "gait"):
+    for key in ("description", "gait", "model"):
         if key in raw:
             if not isinstance(raw[key], str):
                 raise _err(path, key, f"must be a string, got {raw[key]!r}")
             kw[key] = raw[key]
+    if "model" in kw:
+        from rabbit_codegen.model_files import load_model_file
+        from rabbit_codegen.params import ModelFileError
+
+        try:
+            load_model_file(kw["model"])
+        except (ModelFileError, OSError) as exc:
+            raise _err(path, "model", f"{exc} (the controller's robot)") from None
     if "steps" in raw:
         kw["steps"] = _integer(path, "steps", raw["steps"], minimum=1)
     if "knobs" in raw:

@@ -210,6 +210,7 @@ class Scenario:
     disturbance: Disturbance | None = None
     plant: Plant = field(default_factory=Plant)
     source: str = ""
+    model: str = "rabbit"  # the controller's robot: a built-in name, a .toml or a .urdf path
 
     @property
     def torque_limit(self) -> float | None:

@@ -1,7 +1,7 @@
 """python -m rabbit.study: Monte Carlo studies of the closed loop on a pool or a cluster.
 
     python -m rabbit.study KIND --trials N --out DIR [--workers K | --scheduler ADDRESS]
-                           [--seed S] [--steps M]
+                           [--seed S] [--steps M] [--model NAME|PATH] [--gait G]
 
 KIND `push`: torque pulses on all four joints for 20 % of step 3, at a random phase and a
 stratified magnitude (0-250 N m), on the default gait family at 1.0 m/s with strict
@@ -40,6 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (default 0)")
     parser.add_argument("--steps", type=int, default=None, help="steps per trial")
+    parser.add_argument(
+        "--model", default=None, metavar="NAME|PATH", help="the controller's robot (.toml, .urdf)"
+    )
+    parser.add_argument(
+        "--gait", default=None, help="gait or family name or path (default: family)"
+    )
     parser.add_argument("--no-figures", action="store_true", help="no survival/speed figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--debug", action="store_true", help="tracebacks for errors")
@@ -57,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
             scheduler=args.scheduler,
             seed=args.seed,
             steps=args.steps,
+            model=args.model,
+            gait=args.gait,
             progress=not args.quiet,
             figures=not args.no_figures,
             command=["python", "-m", "rabbit.study", *(sys.argv[1:] if argv is None else argv)],

@@ -51,15 +51,18 @@ class Outcome:
 
 
 @functools.lru_cache(maxsize=8)
-def gait(name: str):
-    """The gait or gait family `name` (rabbit.gait.load_gait), loaded once per process."""
+def gait(name: str, model: str = "rabbit"):
+    """The gait or gait family `name` on `model` (rabbit.gait.load_gait), loaded once per
+    process."""
     from ..gait import load_gait
 
-    return load_gait(name)
+    return load_gait(name, model=model)
 
 
 @functools.lru_cache(maxsize=32)
-def knobs_and_range(gait_name: str, high_level: HighLevel, active: tuple[str, ...]):
+def knobs_and_range(
+    gait_name: str, high_level: HighLevel, active: tuple[str, ...], model: str = "rabbit"
+):
     """(knob map, reachable speed range) of a gait under high-level settings, once per
     process (the range is a march along the valid region: tens of milliseconds)."""
     from ..gait.family import GaitFamily
@@ -67,7 +70,7 @@ def knobs_and_range(gait_name: str, high_level: HighLevel, active: tuple[str, ..
     from ..reachable import reachable_range
     from ..scenario import ScenarioError
 
-    g = gait(gait_name)
+    g = gait(gait_name, model)
     knobs = knob_map(g, high_level)
     if "pace" in active and not isinstance(g, GaitFamily):
         raise ScenarioError(
@@ -78,17 +81,22 @@ def knobs_and_range(gait_name: str, high_level: HighLevel, active: tuple[str, ..
 
 
 @functools.lru_cache(maxsize=8)
-def core(gait_name: str):
+def core(gait_name: str, model: str = "rabbit"):
     """The C core (rabbit.walk.Core) of the gait's generated library, once per process."""
     from ..walk import Core
 
-    return Core.of(gait(gait_name).library)
+    return Core.of(gait(gait_name, model).library)
 
 
-def warm(gait_name: str = "family", high_level: HighLevel | None = None, active=("pace",)):
+def warm(
+    gait_name: str = "family",
+    high_level: HighLevel | None = None,
+    active=("pace",),
+    model: str = "rabbit",
+):
     """Load the gait, its knob map, reachable range and the C core into this process."""
-    core(gait_name)
-    knobs_and_range(gait_name, high_level or HighLevel(), tuple(active))
+    core(gait_name, model)
+    knobs_and_range(gait_name, high_level or HighLevel(), tuple(active), model)
 
 
 def walker(sc: Scenario):
@@ -96,10 +104,10 @@ def walker(sc: Scenario):
     from .. import walk_config
     from ..walk import Walker
 
-    knobs, reachable = knobs_and_range(sc.gait, sc.high_level, tuple(sc.knobs))
+    knobs, reachable = knobs_and_range(sc.gait, sc.high_level, tuple(sc.knobs), sc.model)
     options = walk_config.hybrid_options(sc)
-    cfg = walk_config.scenario(core(sc.gait), sc, knobs, options, reachable)
-    return Walker(gait(sc.gait).library, cfg)
+    cfg = walk_config.scenario(core(sc.gait, sc.model), sc, knobs, options, reachable)
+    return Walker(gait(sc.gait, sc.model).library, cfg)
 
 
 def run(sc: Scenario, steps: int, plant_params=None) -> Outcome:

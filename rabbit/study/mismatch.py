@@ -69,6 +69,7 @@ class MismatchParams:
     scenario: str = "paper-step"
     gait: str = "family"
     knobs: tuple[str, ...] = ("pace",)
+    model: str = "rabbit"  # the controller's robot (built-in name, .toml or .urdf)
     speed: float = 1.0
     magnitudes: tuple[float, ...] = MAGNITUDES
     steps: int = 40
@@ -132,6 +133,7 @@ def _base(p: MismatchParams):
         sc,
         name=f"{sc.name}/mismatch",
         gait=p.gait,
+        model=p.model,
         knobs=tuple(p.knobs),
         demand=Demand(kind="steps", initial=float(p.speed)),
         plant=replace(
@@ -160,7 +162,7 @@ def warm(p: MismatchParams) -> None:
     """Load the gait family, knob maps, reachable ranges and C core of the study."""
     for fb in FEEDBACKS:
         sc = scenario(p, fb)
-        closed_loop.warm(sc.gait, sc.high_level, sc.knobs)
+        closed_loop.warm(sc.gait, sc.high_level, sc.knobs, sc.model)
 
 
 def trial(p: MismatchParams, index: int, seed: int) -> dict:
@@ -173,7 +175,7 @@ def trial(p: MismatchParams, index: int, seed: int) -> dict:
     feedback = FEEDBACKS[feedback]
     magnitude = float(p.magnitudes[pair % len(p.magnitudes)])
     sc = scenario(p, feedback)
-    base = plant_param_vector(closed_loop.gait(sc.gait).library.params)
+    base = plant_param_vector(closed_loop.gait(sc.gait, sc.model).library.params)
     params = perturbed_params(base, magnitude, trial_rng(seed, pair))
     row = {
         "trial": index,

@@ -53,6 +53,7 @@ class PushParams:
     scenario: str = "paper-step"
     gait: str = "family"
     knobs: tuple[str, ...] = ("pace",)
+    model: str = "rabbit"  # the controller's robot (built-in name, .toml or .urdf)
     speed: float = 1.0
     magnitudes: tuple[float, ...] = tuple(float(m) for m in MAGNITUDES)
     joints: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0)
@@ -111,6 +112,7 @@ def _base(p: PushParams):
         sc,
         name=f"{sc.name}/push",
         gait=p.gait,
+        model=p.model,
         knobs=tuple(p.knobs),
         demand=Demand(kind="steps", initial=float(p.speed)),
         plant=replace(
@@ -138,7 +140,7 @@ def scenario(p: PushParams, magnitude: float, phase: float):
 def warm(p: PushParams) -> None:
     """Load the gait family, knob map, reachable range and C core of the study."""
     sc = _base(p)
-    closed_loop.warm(sc.gait, sc.high_level, sc.knobs)
+    closed_loop.warm(sc.gait, sc.high_level, sc.knobs, sc.model)
 
 
 def trial(p: PushParams, index: int, seed: int) -> dict:

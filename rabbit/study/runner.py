@@ -26,8 +26,16 @@ FILES = ("trials.csv", "summary.json", "survival.png", "speed_error.png")
 SURVIVAL = "survived = walked every step of the trial without a fall (any fall cause)"
 
 
-def resolve(kind: str, steps: int | None = None, params: Any = None) -> tuple[Kind, Any]:
-    """The kind and its parameters (defaults, `steps` overriding), checked."""
+def resolve(
+    kind: str,
+    steps: int | None = None,
+    params: Any = None,
+    *,
+    model: str | None = None,
+    gait: str | None = None,
+) -> tuple[Kind, Any]:
+    """The kind and its parameters (defaults; `steps`, `model` (the controller's robot) and
+    `gait` overriding), checked."""
     if kind not in KIND_MODULES:
         raise InputError(f"unknown study kind {kind!r}; the kinds are {', '.join(kind_names())}")
     k = get_kind(kind)
@@ -36,6 +44,13 @@ def resolve(kind: str, steps: int | None = None, params: Any = None) -> tuple[Ki
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
             raise InputError(f"--steps must be a positive integer, got {steps!r}")
         p = dataclasses.replace(p, steps=steps)
+    if model is not None:
+        from rabbit_codegen.model_files import load_model_file
+
+        load_model_file(model)  # a bad file: one error line before any trial
+        p = dataclasses.replace(p, model=str(model))
+    if gait is not None:
+        p = dataclasses.replace(p, gait=str(gait))
     if k.check is not None:
         try:
             k.check(p)
@@ -83,6 +98,8 @@ def run_study(
     seed: int = 0,
     steps: int | None = None,
     params: Any = None,
+    model: str | None = None,
+    gait: str | None = None,
     progress: bool = True,
     figures: bool = True,
     command: list[str] | None = None,
@@ -94,8 +111,10 @@ def run_study(
     address of a Dask distributed scheduler (tcp://HOST:PORT) to run on instead (not both).
     seed: the study's seed (trial i's random numbers come from (seed, i) alone). steps:
     steps walked per trial (the kind's default otherwise); params: the kind's parameter
-    dataclass (its defaults otherwise). Ctrl-C (KeyboardInterrupt, re-raised) or an error
-    leaves an earlier DIR untouched and writes the completed trials to DIR.partial/.
+    dataclass (its defaults otherwise); model, gait: the controller's robot (a built-in
+    name, a .toml or a .urdf path) and its gait or family, overriding params. Ctrl-C
+    (KeyboardInterrupt, re-raised) or an error leaves an earlier DIR untouched and writes
+    the completed trials to DIR.partial/.
     """
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise InputError(f"--trials must be a positive integer, got {trials!r}")
@@ -105,7 +124,7 @@ def run_study(
         raise InputError(f"--workers must be >= 1, got {workers!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"--seed must be an integer >= 0, got {seed!r}")
-    k, p = resolve(kind, steps, params)
+    k, p = resolve(kind, steps, params, model=model, gait=gait)
     out = out_dir(out, replaced=True)
     module = KIND_MODULES[kind]
     setup = time.perf_counter()
