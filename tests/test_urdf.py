@@ -260,3 +260,13 @@ def test_clis_refuse_a_non_walker_urdf_in_one_line_with_status_2(tmp_path, comma
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
     assert "link 'torso' (the torso) has 3 moving child joints" in lines[0]
+
+
+def test_rabbits_family_runs_on_rabbits_urdf(urdf_model):
+    """The family records RABBIT's model hash, a hash of the physics: the URDF that matches
+    rabbit.toml is the same robot."""
+    from rabbit.gait import load_gait
+
+    family = load_gait("family", model=RABBIT_URDF)
+    assert family.library is urdf_model.library
+    assert family.point([1.2, 0.0, 0.0]).speed == pytest.approx(1.2, abs=0.01)

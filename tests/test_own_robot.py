@@ -1,0 +1,90 @@
+"""One meaning of --model everywhere (the controller's robot), and a gait file refused on a
+model other than the one it was optimized for."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import MODELS_DIR
+
+from rabbit.gait import load_gait
+from rabbit.gait.model_record import GaitModelError, model_record
+from rabbit.scenario import ScenarioError, load_scenario
+from rabbit_codegen.model_files import model_hash
+from rabbit_codegen.params import load_model
+
+
+def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=600
+    )
+
+
+def test_committed_gaits_record_rabbits_hash():
+    want = model_hash(load_model("rabbit"))
+    for name in ("family", "paper", "low-torque", "fast"):
+        data = json.loads((MODELS_DIR.parent / "gaits" / f"{name}.json").read_text())
+        assert data["model"]["hash"] == want, name
+    # the hash is of the physics, not of the file's text
+    assert model_record(MODELS_DIR / "rabbit.urdf")["hash"] == want
+    assert model_hash(load_model("rabbit-uniform")) != want
+
+
+def test_rabbits_family_is_refused_on_another_model(uniform_model):
+    with pytest.raises(GaitModelError) as info:
+        load_gait("family", model="rabbit-uniform")
+    text = str(info.value)
+    assert "was optimized for model 'rabbit'" in text and "not for 'rabbit-uniform'" in text
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["rabbit.gait", "report", "--gait", "family"],
+        ["rabbit.gait", "export", "--gait", "family"],
+        ["rabbit.simulate", "--scenario", "paper-step", "--out", "run", "--steps", "2"],
+        ["rabbit.study", "push", "--trials", "1", "--out", "study", "--workers", "1"],
+    ],
+    ids=lambda a: " ".join(a[:2]),
+)
+def test_clis_refuse_a_family_of_another_model_with_status_2(tmp_path, uniform_model, args):
+    proc = _run([*args, "--model", "rabbit-uniform"], tmp_path)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert lines[-1].startswith("error: gait family 'family' was optimized for model 'rabbit'")
+    assert not (tmp_path / "run").exists() and not (tmp_path / "study").exists()
+
+
+def test_gait_optimize_for_another_model_needs_an_out(tmp_path):
+    proc = _run(
+        ["rabbit.gait", "optimize", "--gait", "low-torque", "--model", "rabbit-uniform"], tmp_path
+    )
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "--model rabbit-uniform: give --out FILE.json or --out DIR" in proc.stderr
+
+
+def test_a_scenario_names_the_controllers_model(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text('name = "mine"\nmodel = "rabbit-uniform"\n')
+    sc = load_scenario(path)
+    assert sc.model == "rabbit-uniform" and sc.plant.model == ""
+    assert load_scenario("paper-step").model == "rabbit"
+    path.write_text('name = "mine"\nmodel = "no-such-robot"\n')
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert "key 'model'" in str(info.value) and "unknown model 'no-such-robot'" in str(info.value)
+
+
+def test_a_single_gait_optimized_for_a_model_runs_on_it_only(tmp_path, uniform_model, model):
+    """A gait file with rabbit-uniform's record loads on rabbit-uniform, not on rabbit."""
+    data = json.loads((MODELS_DIR.parent / "gaits" / "low-torque.json").read_text())
+    data["model"] = model_record("rabbit-uniform")
+    path = tmp_path / "uniform-gait.json"
+    path.write_text(json.dumps(data))
+    assert load_gait(str(path), model="rabbit-uniform").library is uniform_model.library
+    with pytest.raises(GaitModelError):
+        load_gait(str(path), model="rabbit")
