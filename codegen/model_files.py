@@ -81,7 +81,13 @@ def resolve_model_file(name_or_path: str | Path, cache_dir: Path | None = None) 
     """The model file (TOML) of a built-in name, a .toml path or a .urdf path."""
     if is_urdf(name_or_path):
         return urdf_model_file(name_or_path, cache_dir)
-    return resolve_model_path(name_or_path)
+    try:
+        return resolve_model_path(name_or_path)
+    except ModelFileError as exc:
+        text = str(exc)
+        if text.endswith("or pass a path to a .toml file"):
+            text = text.removesuffix(".toml file") + ".toml or .urdf file"
+        raise ModelFileError(text) from None
 
 
 def load_model_file(name_or_path: str | Path, cache_dir: Path | None = None) -> ModelParams:

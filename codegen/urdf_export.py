@@ -90,3 +90,36 @@ def urdf_text(p: ModelParams, comment: str | None = None) -> str:
     parts += [_transmission(j, p) for j in joints]
     parts.append("</robot>\n")
     return "".join(parts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """python -m rabbit_codegen.urdf_export [--model NAME|PATH] OUT.urdf"""
+    import argparse
+    import sys
+    from pathlib import Path
+
+    from .model_files import load_model_file
+    from .params import ModelFileError
+
+    parser = argparse.ArgumentParser(
+        prog="python -m rabbit_codegen.urdf_export",
+        description="Write the URDF of a model file (a built-in name, a .toml or a .urdf).",
+    )
+    parser.add_argument("out", type=Path, help="the .urdf file to write")
+    parser.add_argument("--model", default="rabbit", help="built-in name, .toml or .urdf path")
+    args = parser.parse_args(argv)
+    try:
+        p = load_model_file(args.model)
+        args.out.write_text(urdf_text(p))
+    except ModelFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {args.out}: cannot write ({exc.strerror or exc})", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out} (model '{p.name}')")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -270,3 +270,20 @@ def test_rabbits_family_runs_on_rabbits_urdf(urdf_model):
     family = load_gait("family", model=RABBIT_URDF)
     assert family.library is urdf_model.library
     assert family.point([1.2, 0.0, 0.0]).speed == pytest.approx(1.2, abs=0.01)
+
+
+def test_urdf_export_cli_round_trips(tmp_path):
+    out = tmp_path / "uniform.urdf"
+    proc = subprocess.run(
+        [sys.executable, "-m", "rabbit_codegen.urdf_export", "--model", "rabbit-uniform", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert _physical(load_model_file(out, tmp_path)) == _physical(load_model("rabbit-uniform"))
+    bad = subprocess.run(
+        [sys.executable, "-m", "rabbit_codegen.urdf_export", "--model", "nope", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and bad.stderr.startswith("error: unknown model 'nope'")

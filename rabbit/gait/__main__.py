@@ -154,7 +154,15 @@ def _optimize(args) -> int:
     for name in names:
         if name in FAMILIES:
             target = replace(FAMILIES[name], model=args.model)
-            status = max(status, _optimize_family(target, paths[name]))
+            if args.speed_range is not None:
+                lo, hi = args.speed_range
+                if not 0 < lo < target.start_speed < hi:
+                    raise InputError(
+                        f"--speed-range {lo} {hi}: needs 0 < LO < {target.start_speed} "
+                        f"(the start member's speed) < HI"
+                    )
+                target = replace(target, bottom=lo, top=hi)
+            status = max(status, _optimize_family(target, paths[name], args.workers))
             continue
         start = time.perf_counter()
         try:
@@ -168,13 +176,13 @@ def _optimize(args) -> int:
     return status
 
 
-def _optimize_family(target, path: Path) -> int:
+def _optimize_family(target, path: Path, workers: int = 2) -> int:
     from .family_optimize import build_family, write_members
     from .optimize import GaitOptimizationError
 
     start = time.perf_counter()
     try:
-        members, ends = build_family(target)
+        members, ends = build_family(target, workers=workers)
     except GaitOptimizationError as exc:
         print(f"error: {exc}\n  nothing written for '{target.name}'", file=sys.stderr)
         return 1
@@ -230,6 +238,22 @@ def main(argv: list[str] | None = None) -> int:
         help="FILE.json (one target) or folder (default for RABBIT: rabbit/gaits/)",
     )
     opt.add_argument("--verbose", action="store_true")
+    opt.add_argument(
+        "--workers",
+        type=int,
+        choices=(1, 2),
+        default=2,
+        help="a family: 2 runs independent solves side by side (the same result), 1 in turn",
+    )
+    opt.add_argument(
+        "--speed-range",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="a family's ladder ends [m/s] (default 0.4 1.8); it stops earlier where no "
+        "valid member exists",
+    )
     opt.set_defaults(run=_optimize)
     atl = sub.add_parser("atlas", help="speed and validity over a grid of beta_c", parents=[common])
     atl.add_argument("--gait", default="paper")

@@ -79,17 +79,23 @@ def solve_at(
 ) -> np.ndarray:
     """The elastic solve from z (always feasible), then the hard solve from its result; a
     leftover slack or a failed hard solve raises GaitOptimizationError naming `what`."""
-    z2, slack, _ = prob.solve_elastic(z, speed, verbose=verbose, z_ref=z_ref)
+    z2, slack, est = prob.solve_elastic(z, speed, verbose=verbose, z_ref=z_ref)
     if slack > 1e-5:
         viol = sorted(prob.violations(z2, speed).items(), key=lambda kv: -kv[1])
         binding = ", ".join(f"{k} {v:.3g}" for k, v in viol[:3] if v > 1e-6) or "none"
         raise GaitOptimizationError(
             f"{what}: no feasible gait at {speed} m/s (slack {slack:.3g}; violated: {binding})"
         )
-    z3, st = prob.solve(z2, speed, verbose=verbose, z_ref=z_ref)
+    z3, st = prob.solve(z2, speed, verbose=verbose, z_ref=z_ref, duals=_duals(est))
+    if not st["success"]:  # the warm start failed: the cold hard solve decides
+        z3, st = prob.solve(z2, speed, verbose=verbose, z_ref=z_ref)
     if not st["success"]:
         raise GaitOptimizationError(f"{what} at {speed} m/s: {st['return_status']}")
     return z3
+
+
+def _duals(stats: dict) -> tuple[np.ndarray, np.ndarray]:
+    return stats["lam_g"], stats["lam_x"]
 
 
 def _continue_to(prob: GaitProblem, z, speed: float, name: str, verbose: bool, log):
@@ -123,7 +129,9 @@ def optimize(target: GaitTarget, *, verbose: bool = False, log=print) -> GaitRes
             f"remaining violations: {viol}"
         )
     log(f"[{target.name}]   feasible; final solve")
-    z3, st = prob.solve(z2, target.speed, verbose=verbose)
+    z3, st = prob.solve(z2, target.speed, verbose=verbose, duals=_duals(st))
+    if not st["success"]:  # the warm start failed: the cold hard solve decides
+        z3, st = prob.solve(z2, target.speed, verbose=verbose)
     if not st["success"]:
         raise GaitOptimizationError(f"{target.name}: IPOPT {st['return_status']}")
     beta = np.array(prob.beta_fn(z3))

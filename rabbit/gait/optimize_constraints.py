@@ -166,9 +166,12 @@ def elastic_nlp(rows: Rows, g, z, z_ref, cost) -> tuple[dict, int]:
     n_soft = int(soft.sum())
     slack = ca.MX.sym("s", 2 * n_soft)
     rho = ca.MX.sym("rho")
-    spread = np.zeros((len(groups), n_soft))
-    spread[np.flatnonzero(soft), np.arange(n_soft)] = scale[soft]
-    relaxed = g + ca.DM(spread) @ (slack[:n_soft] - slack[n_soft:])
+    # sparse: each slack enters one row, so the Jacobian's slack columns colour into few
+    # directions (a dense matrix of zeros made every row depend on every slack)
+    rows_soft = np.flatnonzero(soft)
+    pattern = ca.Sparsity.triplet(len(groups), n_soft, rows_soft.tolist(), list(range(n_soft)))
+    spread = ca.DM(pattern, scale[soft].tolist())
+    relaxed = g + ca.mtimes(spread, slack[:n_soft] - slack[n_soft:])
     nlp = {
         "x": ca.vertcat(z, slack),
         "p": ca.vertcat(rho, z_ref),

@@ -13,6 +13,15 @@ from rabbit_codegen.quadrature import integration_matrix
 from .optimize_constraints import elastic_nlp, gait_rows, phase1_rows
 from .optimize_target import GaitTarget
 
+WARM_START = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+}
+"""IPOPT options of a start at a (nearly) optimal primal-dual point."""
+
 
 def _ipopt(verbose: bool, max_iter: int, tol: float) -> dict:
     return {
@@ -69,6 +78,7 @@ class GaitProblem:
         }
         self.beta_fn = ca.Function("beta", [z], [beta])
         self.speed_fn = ca.Function("speed", [z], [hzd["speed"]])
+        self._solvers: dict[tuple, ca.Function] = {}
 
     def violations(self, z: np.ndarray, speed: float) -> dict[str, float]:
         """Largest violation of each constraint group at z (diagnostics)."""
@@ -91,6 +101,22 @@ class GaitProblem:
         sol = solver(x0=z0, p=z0, lbg=self.lbg1, ubg=self.ubg1)
         return np.array(sol["x"]).ravel(), solver.stats()
 
+    def _solver(self, kind: str, verbose: bool, max_iter: int, warm: bool = False):
+        """The IPOPT solver of `kind` ("elastic" or "hard"), built once per option set:
+        building one differentiates the NLP (about a second), a solve reuses it."""
+        key = (kind, verbose, max_iter, warm)
+        if key not in self._solvers:
+            if kind == "elastic":
+                opts = _ipopt(verbose, max_iter, tol=1e-8)
+                nlp = self.elastic
+            else:
+                opts = {**_ipopt(verbose, max_iter, tol=1e-9), "ipopt.acceptable_tol": 1e-6}
+                nlp = self.nlp
+            if warm:
+                opts.update(WARM_START)
+            self._solvers[key] = ca.nlpsol(f"gait_{kind}", "ipopt", nlp, opts)
+        return self._solvers[key]
+
     def solve_elastic(
         self,
         z0: np.ndarray,
@@ -102,17 +128,19 @@ class GaitProblem:
         z_ref: np.ndarray | None = None,
     ):
         """Minimize effort + rho * (scaled constraint violation); feasible from any start.
-        z_ref: the reference of the proximity term (default z0)."""
+        z_ref: the reference of the proximity term (default z0). The stats carry the
+        solution's multipliers (`lam_g`, `lam_x` of z) for a warm-started hard solve."""
         lbg, ubg = self._bounds(speed)
-        solver = ca.nlpsol(
-            "gait_elastic", "ipopt", self.elastic, _ipopt(verbose, max_iter, tol=1e-8)
-        )
+        solver = self._solver("elastic", verbose, max_iter)
         x0 = np.concatenate([z0, np.zeros(self.n_slack)])
         lbx = np.concatenate([-np.inf * np.ones(len(z0)), np.zeros(self.n_slack)])
         ref = z0 if z_ref is None else z_ref
         sol = solver(x0=x0, p=np.concatenate([[rho], ref]), lbg=lbg, ubg=ubg, lbx=lbx)
         x = np.array(sol["x"]).ravel()
-        return x[: len(z0)], float(np.sum(x[len(z0) :])), solver.stats()
+        stats = dict(solver.stats())
+        stats["lam_g"] = np.array(sol["lam_g"]).ravel()
+        stats["lam_x"] = np.array(sol["lam_x"]).ravel()[: len(z0)]
+        return x[: len(z0)], float(np.sum(x[len(z0) :])), stats
 
     def _bounds(self, speed: float) -> tuple[list, list]:
         """The constraint bounds with the speed row set to `speed`."""
@@ -128,16 +156,16 @@ class GaitProblem:
         max_iter: int = 600,
         verbose: bool = False,
         z_ref: np.ndarray | None = None,
+        duals: tuple[np.ndarray, np.ndarray] | None = None,
     ):
         """The hard NLP from z0 (a feasible start, e.g. from solve_elastic); z_ref: the
-        reference of the proximity term (default z0)."""
+        reference of the proximity term (default z0). duals = (lam_g, lam_x) of the elastic
+        solution at z0: a warm start (IPOPT's barrier starts small, at the multipliers),
+        which finishes in a few iterations instead of twenty."""
         lbg, ubg = self._bounds(speed)
-        solver = ca.nlpsol(
-            "gait",
-            "ipopt",
-            self.nlp,
-            {**_ipopt(verbose, max_iter, tol=1e-9), "ipopt.acceptable_tol": 1e-6},
-        )
-        sol = solver(x0=z0, p=z0 if z_ref is None else z_ref, lbg=lbg, ubg=ubg)
+        warm = duals is not None
+        solver = self._solver("hard", verbose, max_iter, warm)
+        kw = {"lam_g0": duals[0], "lam_x0": duals[1]} if warm else {}
+        sol = solver(x0=z0, p=z0 if z_ref is None else z_ref, lbg=lbg, ubg=ubg, **kw)
         stats = solver.stats()
         return np.array(sol["x"]).ravel(), stats
