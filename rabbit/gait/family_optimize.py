@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import threading
 from dataclasses import asdict
 from pathlib import Path
 
@@ -200,6 +201,17 @@ def dense_scan(members: list[Member], family: FamilyTarget):
     return out["pace"], out["valid"], out["friction"]
 
 
+def _prebuild(model: str) -> None:
+    """Load (generate and compile once) the model's library; an error is left for the
+    dense scan to raise."""
+    from .._library import load_library
+
+    try:
+        load_library(model)
+    except Exception:  # noqa: BLE001 - reported by the dense scan
+        pass
+
+
 def build_family(
     family: FamilyTarget | None = None, log=print, workers: int = 2
 ) -> tuple[list[Member], dict[str, str]]:
@@ -209,12 +221,17 @@ def build_family(
     branches of the ladder, and the members of one colour of a smoothing sweep, side by
     side in two processes (the same family as with workers = 1)."""
     family = family or FamilyTarget()
+    # the dense scan needs the model's compiled C: generate it (a new model: tens of
+    # seconds, mostly the C compiler) while the ladder runs in the workers
+    prebuild = threading.Thread(target=_prebuild, args=(family.model,), daemon=True)
+    prebuild.start()
     solver = _Solver(family)
     with _pool(workers) as pool:
         members, ends = optimize_members(family, log, solver, pool)
         members = smooth(
             members, family, log, sweeps=family.smoothing_sweeps, solver=solver, pool=pool
         )
+    prebuild.join()
     scan = lambda ms: dense_scan(ms, family)  # noqa: E731
     return refine(members, family, log, scan=scan, solver=solver), ends
 
