@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,13 +16,20 @@ from conftest import REPO_ROOT, requires_gcc
 
 pytestmark = requires_gcc
 
+LOCAL_ONLY = (".git", ".venv", ".cache", "build", "out", "*.egg-info", "__pycache__", ".*_cache")
+"""What a checkout holds beside its sources (ignored by git), left out of the wheel's source."""
+
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("wheel")
+    # From a copy without the checkout's build leftovers: setuptools reuses build/lib, so a
+    # file removed from the sources but still there would be packed as if it were shipped.
+    source = root / "source"
+    shutil.copytree(REPO_ROOT, source, ignore=shutil.ignore_patterns(*LOCAL_ONLY))
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check"]
     proc = subprocess.run(
-        [*pip, "wheel", "--no-deps", "-q", str(REPO_ROOT), "-w", str(root / "dist")],
+        [*pip, "wheel", "--no-deps", "-q", str(source), "-w", str(root / "dist")],
         capture_output=True,
         text=True,
     )
