@@ -2,7 +2,8 @@
 
 A bad argument, file or value ends the command with exit status 2 and one line on stderr,
 `error: <argument or file>: <problem>; <what to do>`; no traceback unless --debug is given.
-Any other exception (a bug) gives one line and exit status 1; Ctrl-C gives 130.
+Any other exception (a bug) gives one line and exit status 1; Ctrl-C gives 130, SIGTERM
+143 (rabbit._signals: both stop the run the same way, keeping partial results).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ def _input_errors() -> tuple[type[BaseException], ...]:
     from rabbit_codegen.params import ModelFileError
 
     from ._library import MissingCasadiError, StaleGeneratedCodeError
-    from ._native import BuildError
+    from ._native import BuildError, CacheError
     from .gait import InvalidGaitError, UnknownGaitError
     from .gait.model_record import GaitModelError
     from .scenario import ScenarioError
@@ -42,6 +43,7 @@ def _input_errors() -> tuple[type[BaseException], ...]:
         StaleGeneratedCodeError,
         MissingCasadiError,
         BuildError,
+        CacheError,
     )
 
 
@@ -84,17 +86,33 @@ def _log_to_stderr() -> None:
         log.setLevel(logging.INFO)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A library's warning (numpy's RuntimeWarning, ...) as one line on stderr, `rabbit:
+    warning: CATEGORY: message (file:line)`, instead of Python's two (message, source)."""
+    text = " ".join(str(message).split())
+    print(
+        f"rabbit: warning: {category.__name__}: {text} ({Path(filename).name}:{lineno})",
+        file=sys.stderr if file is None else file,
+    )
+
+
 def run(body, debug: bool) -> int:
     """Run body() -> exit status under the one error path."""
+    import warnings
+
+    from . import _signals
+
     _log_to_stderr()
+    shown, warnings.showwarning = warnings.showwarning, _show_warning
+    handlers = _signals.install()
     try:
         return body()
     except KeyboardInterrupt as exc:
         if debug:
             raise
         if not getattr(exc, "rabbit_reported", False):
-            print("rabbit: interrupted (Ctrl-C)", file=sys.stderr)
-        return EXIT_INTERRUPT
+            print(f"rabbit: {_signals.reason()}", file=sys.stderr)
+        return _signals.exit_status()
     except _input_errors() as exc:
         if debug:
             raise
@@ -114,6 +132,9 @@ def run(body, debug: bool) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERNAL
+    finally:
+        _signals.restore(handlers)
+        warnings.showwarning = shown
 
 
 RESULT_MARKERS = ("summary.json", "steps.csv")
@@ -157,6 +178,21 @@ def out_dir(path: str | Path, arg: str = "--out", *, replaced: bool = False) -> 
     return p
 
 
+def refuse_inside(path: str | Path | None, out: Path, arg: str) -> None:
+    """InputError when file `path` lies inside the result folder `out` (or out.partial/),
+    which the run replaces whole: the file would be lost with the old folder."""
+    if path is None:
+        return
+    where = Path(path).resolve()
+    for folder in (out, out.with_name(out.name + ".partial")):
+        if folder.resolve() in where.parents:
+            raise InputError(
+                f"{arg} {path}: is inside the result folder {folder}, which the run replaces "
+                f"whole (the file would be lost); write it elsewhere, e.g. {arg} "
+                f"{out.parent / Path(path).name}"
+            )
+
+
 def out_file(path: str | Path, arg: str = "--out") -> Path:
     """An output file that can be written: not a folder, in an existing writable folder."""
     p = Path(path)
@@ -164,6 +200,11 @@ def out_file(path: str | Path, arg: str = "--out") -> Path:
         raise InputError(f"{arg} {p}: is a folder; give a file path")
     parent = p.resolve().parent
     if not parent.is_dir():
+        probe = parent
+        while not probe.exists() and probe != probe.parent:
+            probe = probe.parent
+        if probe.exists() and not probe.is_dir():
+            raise InputError(f"{arg} {p}: {probe} is a file, not a folder; give a file path")
         raise InputError(f"{arg} {p}: the folder {parent} does not exist; create it first")
     try:
         with tempfile.TemporaryFile(dir=parent):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _paths
-from ._native import compile_into, find_compiler
+from ._native import compile_into, find_compiler, verify
 
 log = logging.getLogger("rabbit")
 SOURCE = Path(__file__).with_name("_fastcall.c")
@@ -46,14 +46,21 @@ def _build(compiler: str) -> Path | None:
         ).encode()
     ).hexdigest()[:24]
     target = _paths.cache_dir() / "ext" / key / f"{NAME}{sysconfig.get_config_var('EXT_SUFFIX')}"
-    if target.exists():
+    problem = verify(target)
+    if problem is None:
         return target
+    if target.exists():
+        log.warning("the cached extension %s %s: rebuilding it", target, problem)
     if not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
         log.debug("fast call extension skipped: no Python.h (install the Python headers)")
         return None
     proc = compile_into(target, [compiler, *_flags()], [str(SOURCE)])
     if proc.returncode != 0:
         log.debug("fast call extension skipped: %s\n%s", " ".join(proc.args), proc.stderr)
+        return None
+    problem = verify(target)
+    if problem is not None:  # rewritten by someone else meanwhile: the ctypes path serves
+        log.warning("the cached extension %s %s: not loaded", target, problem)
         return None
     return target
 

@@ -6,7 +6,10 @@ manifest) plus the hand-written closed-loop core (`_paths.core_dir()`, one copy 
 model: editing it rebuilds the library and needs no regeneration). It is rebuilt only when
 the C sources, the compiler or the flags change; builds are
 written to a temporary file and renamed into place, so concurrent processes never see a
-half-written library. Symbols are bound inside the library (-Wl,-Bsymbolic) so that a
+half-written library. Each build also writes a sidecar (`<library>.sha256`: size and sha256,
+written atomically after the library) and every load checks it first (`verified`): a
+truncated, damaged or foreign file is rebuilt, never handed to dlopen (which could end the
+process with SIGBUS). Symbols are bound inside the library (-Wl,-Bsymbolic) so that a
 generated name can never resolve to a libc function.
 """
 
@@ -94,29 +97,96 @@ def build_library(gen_dir: Path, cache: Path, compiler: str, *, verbose: bool = 
     target_dir = cache / "lib" / library_hash(gen_dir, compiler, core)
     suffix = ".dylib" if sys.platform == "darwin" else ".so"
     target = target_dir / f"librabbit{suffix}"
-    if target.exists():
-        return target
-    if verbose:
-        log.info("compiling generated C from %s (once; cached in %s)", gen_dir, target_dir)
-    includes = [f"-I{gen_dir}", f"-I{core}"]  # the core includes the generated rabbit.h
-    proc = compile_into(target, [compiler, *CFLAGS, *includes], [*map(str, srcs), "-lm"])
-    if proc.returncode != 0:
-        raise BuildError(
-            f"compiling the generated C failed (exit {proc.returncode}):\n  {' '.join(proc.args)}\n"
-            f"{proc.stdout}{proc.stderr}"
-        )
-    return target
+    for _attempt in range(REBUILDS + 1):
+        problem = verify(target)
+        if problem is None:
+            return target
+        if target.exists() or sidecar(target).exists():
+            log.warning("the cached library %s %s: rebuilding it", target, problem)
+        elif verbose:
+            log.info("compiling generated C from %s (once; cached in %s)", gen_dir, target_dir)
+        includes = [f"-I{gen_dir}", f"-I{core}"]  # the core includes the generated rabbit.h
+        proc = compile_into(target, [compiler, *CFLAGS, *includes], [*map(str, srcs), "-lm"])
+        if proc.returncode != 0:
+            raise BuildError(
+                f"compiling the generated C failed (exit {proc.returncode}):\n  "
+                f"{' '.join(proc.args)}\n{proc.stdout}{proc.stderr}"
+            )
+    raise CacheError(
+        f"the cached library {target} {verify(target)} even after {REBUILDS} rebuilds "
+        "(another process rewriting it?); remove that folder or set RABBIT_CACHE_DIR elsewhere"
+    )
+
+
+REBUILDS = 2
+"""A cached library that fails its check is rebuilt at most this many times per load."""
+
+
+class CacheError(RuntimeError):
+    """A cached library still fails its size/sha256 check after being rebuilt."""
+
+
+def sidecar(target: Path) -> Path:
+    """The record of a cached build: `<target>.sha256`, JSON {"size": N, "sha256": HEX}."""
+    return target.with_name(target.name + ".sha256")
+
+
+def file_digest(path: Path) -> tuple[int, str]:
+    h = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            size += len(block)
+            h.update(block)
+    return size, h.hexdigest()
+
+
+_VERIFIED: dict[Path, tuple] = {}
+"""Libraries verified by this process, by path: (inode, size, mtime) at that time."""
+
+
+def verify(target: Path) -> str | None:
+    """None when `target` exists and matches its sidecar (size and sha256); otherwise what
+    is wrong, as words that follow the file name ("is missing", "is damaged ...")."""
+    try:
+        st = target.stat()
+    except FileNotFoundError:
+        return "is missing"
+    stamp = (st.st_ino, st.st_size, st.st_mtime_ns)
+    if _VERIFIED.get(target) == stamp:
+        return None
+    try:
+        record = json.loads(sidecar(target).read_text())
+        size, digest = int(record["size"]), str(record["sha256"])
+    except FileNotFoundError:
+        return "has no size/sha256 record (an older cache or a foreign file)"
+    except (ValueError, KeyError, TypeError):
+        return "has an unreadable size/sha256 record"
+    if st.st_size != size:
+        return f"is damaged (size {st.st_size} bytes, built {size})"
+    if file_digest(target)[1] != digest:
+        return "is damaged (its sha256 differs from the build's)"
+    _VERIFIED[target] = stamp
+    return None
 
 
 def compile_into(target: Path, head: list[str], tail: list[str]) -> subprocess.CompletedProcess:
     """Run `head -o TMP tail` with TMP beside target, then rename TMP to target: concurrent
-    processes never see a half-written file (a failed build leaves nothing)."""
+    processes never see a half-written file (a failed build leaves nothing). The sidecar
+    (size and sha256 of what was built, `verify`) is written the same way, after it."""
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(suffix=target.suffix, dir=target.parent)
     os.close(fd)
     proc = subprocess.run([*head, "-o", tmp, *tail], capture_output=True, text=True)
     if proc.returncode != 0:
         Path(tmp).unlink(missing_ok=True)
-    else:
-        os.replace(tmp, target)
+        return proc
+    size, digest = file_digest(Path(tmp))
+    fd, record = tempfile.mkstemp(suffix=".sha256", dir=target.parent)
+    with os.fdopen(fd, "w") as f:
+        json.dump({"size": size, "sha256": digest}, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, target)
+    os.replace(record, sidecar(target))
     return proc

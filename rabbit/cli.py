@@ -25,8 +25,15 @@ def main(argv: list[str] | None = None) -> int:
         lines = ["usage: rabbit COMMAND [ARGS...]   (rabbit COMMAND --help for its options)", ""]
         lines += [f"  {name:9s} {doc}" for name, (_, doc) in COMMANDS.items()]
         text = "\n".join(lines)
-        if args and args[0] not in ("-h", "--help"):
-            print(f"rabbit: error: unknown command {args[0]!r}\n{text}", file=sys.stderr)
+        if not args:  # a command is required: the usage, as an error (exit status 2)
+            print(text, file=sys.stderr)
+            return 2
+        if args[0] not in ("-h", "--help"):
+            print(
+                f"error: rabbit: unknown command {args[0]!r}; the commands are "
+                f"{', '.join(COMMANDS)} (see rabbit --help)",
+                file=sys.stderr,
+            )
             return 2
         print(text)
         return 0

@@ -22,8 +22,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import run_record, walk_config
-from ._cli import InputError, Parser, one_line, out_dir
+from . import _signals, run_record, walk_config
+from ._cli import InputError, Parser, one_line, out_dir, refuse_inside
 from ._cli import run as run_cli
 from ._library import load_library
 from .gait import Gait, load_gait
@@ -53,6 +53,7 @@ from .scenario import (
     run_warnings,
     with_engine,
 )
+from .sim import budget
 from .sim.progress import RunWatch
 from .walk import HL_EXTERNAL, Core, Hook, Walker
 
@@ -96,6 +97,7 @@ def simulate(
     plant: str | None = None,
     mujoco_timestep: float | None = None,
     model: str | Path | None = None,
+    max_memory: float | None = None,
 ) -> dict:
     """Run a scenario; write its files into `out` (if given); return the summary dict.
 
@@ -109,6 +111,8 @@ def simulate(
     `model`: the robot the controller is designed for (a built-in name, a .toml or a .urdf
     path), overriding the scenario's top-level `model`; its gait must have been optimized
     for it (a gait file records its model's hash). `[plant] model` stays the plant's own.
+    `max_memory` [GB]: the memory budget checked before the run starts (rabbit.sim.budget;
+    default $RABBIT_MAX_MEMORY or 8 GB): a run estimated to need more is refused.
 
     `out` is written atomically (docs/results.md): the files go into a temporary folder
     beside it, which replaces `out` when the run is complete. A run that fails or is
@@ -128,8 +132,11 @@ def simulate(
     n_steps = int(n_steps)
     if n_steps < 1:
         raise ScenarioError(f"--steps must be >= 1, got {n_steps}; give a positive number")
+    budget.check_steps(n_steps)
+    memory_budget = budget.max_memory(max_memory)
     if out is not None:
         out = out_dir(out, replaced=True)
+        refuse_inside(export_c, out, "--export-c")
     if figures and animation:
         check_animation_steps(animation_steps, n_steps)
     g = load_gait(gait or sc.gait, model=model or sc.model)
@@ -177,6 +184,7 @@ def simulate(
         )
         walker.set_plant(plant_library)
     start_gait = Gait(knobs.beta(knobs.start()), library=g.library).hzd()
+    estimate = budget.check_run(n_steps, start_gait["step_time"], sc.low_level.dt, memory_budget)
     v_start, v_demand = float(walker.knobs(knobs.start())[1]), float(sc.demand.value(0.0))
     if abs(v_demand - v_start) > START_GAP * v_start:
         notes.append(
@@ -187,8 +195,9 @@ def simulate(
         step_time = start_gait["step_time"]
         print(
             f"rabbit: a long run: {n_steps} steps, about {n_steps * step_time:.0f} s of simulated "
-            f"time ({step_time:.3f} s per step); it can take minutes: Ctrl-C stops it and keeps "
-            f"what is done in {partial_dir(out) if out is not None else 'nothing (no out)'}",
+            f"time ({step_time:.3f} s per step); it can take minutes ({estimate.describe()}): "
+            "Ctrl-C stops it and keeps what is done in "
+            f"{partial_dir(out) if out is not None else 'nothing (no out)'}",
             file=sys.stderr,
             flush=True,
         )
@@ -224,11 +233,11 @@ def simulate(
     if run.interrupted:
         if out is None:
             raise KeyboardInterrupt
-        reason = f"interrupted (Ctrl-C) after {len(run.steps)} of {n_steps} steps"
+        reason = f"{_signals.reason()} after {len(run.steps)} of {n_steps} steps"
         dst = _write_partial(res, out, {**provenance, "partial": reason})
         print(
-            f"rabbit: interrupted after {len(run.steps)} of {n_steps} steps: partial results "
-            f"in {dst}/ ({out} is left as it was)",
+            f"rabbit: {_signals.reason().split(' (')[0]} after {len(run.steps)} of {n_steps} "
+            f"steps: partial results in {dst}/ ({out} is left as it was)",
             file=sys.stderr,
             flush=True,
         )
@@ -251,7 +260,7 @@ def simulate(
         if figures:
             _figures(tmp, say, animation, animation_steps)
     except BaseException as exc:
-        why = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else one_line(exc)
+        why = _signals.reason() if isinstance(exc, KeyboardInterrupt) else one_line(exc)
         summary["partial"] = f"the figures failed: {why}"
         write_json(summary, tmp / "summary.json")
         dst = commit_partial(tmp, out)
@@ -346,6 +355,13 @@ def main(argv: list[str] | None = None) -> int:
         metavar="S",
         help="MuJoCo's step [s] with --plant mujoco (default 1e-4; a divisor of the 1 ms tick)",
     )
+    parser.add_argument(
+        "--max-memory",
+        type=float,
+        default=None,
+        metavar="GB",
+        help="memory budget checked before the run (default $RABBIT_MAX_MEMORY or 8)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress (warnings still)")
     parser.add_argument("--debug", action="store_true", help="tracebacks for errors")
     args = parser.parse_args(argv)
@@ -365,6 +381,7 @@ def main(argv: list[str] | None = None) -> int:
             plant=args.plant,
             mujoco_timestep=args.mujoco_timestep,
             model=args.model,
+            max_memory=args.max_memory,
         )
         print(format_summary(summary))
         print(f"results in {args.out}/ (steps.csv, trajectory.npz, summary.json, figures)")

@@ -8,6 +8,7 @@ nominal: along the torso axis alone (step frozen) and over both knobs.
 from __future__ import annotations
 
 import csv
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -197,8 +198,13 @@ ATLAS_MEASURES = (
 
 
 def run_atlas(gait: Gait, out: Path, n: int = 41) -> Atlas:
-    """Sweep, write atlas.csv, atlas.png and atlas.json (reachable ranges) into out."""
-    out.mkdir(parents=True, exist_ok=True)
+    """Sweep, write atlas.csv, atlas.png and atlas.json (reachable ranges) into out.
+
+    The three files are written beside `out` first and moved in only when all are complete,
+    and `out` is created only then: a failed or interrupted atlas leaves no empty folder
+    and no half-written file (other files in `out` are kept)."""
+    from ..results import discard, stage, write_json
+
     torso, step = default_grid(gait, n)
     atlas = sweep(
         gait,
@@ -207,8 +213,6 @@ def run_atlas(gait: Gait, out: Path, n: int = 41) -> Atlas:
         progress=lambda i, k: print(f"\ratlas: {i}/{k} torso rows", end="", flush=True),
     )
     print()
-    write_csv(atlas, out / "atlas.csv")
-    plot(atlas, out / "atlas.png")
     summary = {
         "gait": gait.name,
         "nominal_beta_c": atlas.nominal.tolist(),
@@ -220,9 +224,16 @@ def run_atlas(gait: Gait, out: Path, n: int = 41) -> Atlas:
             "step_length": [float(step[0]), float(step[-1]), n],
         },
     }
-    from ..results import write_json
-
-    write_json(summary, out / "atlas.json")
+    tmp = stage(out)
+    try:
+        write_csv(atlas, tmp / "atlas.csv")
+        plot(atlas, tmp / "atlas.png")
+        write_json(summary, tmp / "atlas.json")
+        out.mkdir(parents=True, exist_ok=True)
+        for name in ATLAS_FILES:
+            os.replace(tmp / name, out / name)
+    finally:
+        discard(tmp)
     t, b = summary["torso_only"], summary["both"]
     print(
         f"torso angle alone: {t['speed_min']:.3f}–{t['speed_max']:.3f} m/s "
@@ -233,3 +244,6 @@ def run_atlas(gait: Gait, out: Path, n: int = 41) -> Atlas:
     print(f"({ATLAS_MEASURES})")
     print(f"wrote {out / 'atlas.csv'}, {out / 'atlas.png'}, {out / 'atlas.json'}")
     return atlas
+
+
+ATLAS_FILES = ("atlas.csv", "atlas.png", "atlas.json")

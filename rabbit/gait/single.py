@@ -196,7 +196,13 @@ class Gait:
                 f"{path} is a gait family: give a single gait (e.g. paper), or load it with "
                 "rabbit.gait.load_gait() or GaitFamily"
             )
-        return cls(np.array(data["beta"]), model=model, name=data.get("name", path.stem), meta=data)
+        from .file_checks import checked_gait
+
+        return checked_gait(
+            path,
+            data,
+            lambda beta: cls(beta, model=model, name=data.get("name", path.stem), meta=data),
+        )
 
     @classmethod
     def from_free_data(cls, q_minus, interior, **kw) -> Gait:

@@ -72,6 +72,9 @@ def mujoco_notes(run: MujocoOutput) -> list[str]:
             f"MuJoCo plant: the stance foot slipped in {len(slips)} control ticks (first at "
             f"t = {slips[0]['time']:.3f} s, step {slips[0]['step']}: {slips[0]['detail']})"
         )
+    for e in run.events:
+        if e["kind"] == "mujoco_warning":
+            out.append(f"MuJoCo warned: {e['detail']}")
     if run.contact:
         speed = max(c["max_stance_speed"] for c in run.contact)
         travel = max(c["max_stance_travel"] for c in run.contact)

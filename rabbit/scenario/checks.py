@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from .ranges import check_ranges
 from .tables import (
     ALPHA_MAX,
     PLANT_CONTACTS,
@@ -147,6 +148,7 @@ def _check_table(path, name, obj) -> None:
         if obj.contact not in PLANT_CONTACTS:
             allowed = ", ".join(repr(c) for c in PLANT_CONTACTS)
             raise _err(path, "plant.contact", f"must be one of {allowed}, got {obj.contact!r}")
+    check_ranges(path, name, obj)  # the sane range of every number (rabbit.scenario.ranges)
 
 
 def with_engine(sc: Scenario, engine: str, source: str = "--plant") -> Scenario:

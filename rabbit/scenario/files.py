@@ -12,6 +12,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from .checks import _NONNEGATIVE, _check_table, _err, _finite, _integer, _torque_limit
+from .ranges import out_of_range
 from .tables import (
     KNOBS,
     SCENARIOS_DIR,
@@ -135,6 +136,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise _err(path, "model", f"{exc} (the controller's robot)") from None
     if "steps" in raw:
         kw["steps"] = _integer(path, "steps", raw["steps"], minimum=1)
+        if (problem := out_of_range("steps", kw["steps"])) is not None:
+            raise _err(path, "steps", problem)
     if "knobs" in raw:
         knobs = raw["knobs"]
         if not (

@@ -47,6 +47,13 @@ def main(argv: list[str] | None = None) -> int:
         "--gait", default=None, help="gait or family name or path (default: family)"
     )
     parser.add_argument("--no-figures", action="store_true", help="no survival/speed figures")
+    parser.add_argument(
+        "--max-memory",
+        type=float,
+        default=None,
+        metavar="GB",
+        help="memory budget checked before the study (default $RABBIT_MAX_MEMORY or 8)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--debug", action="store_true", help="tracebacks for errors")
     args = parser.parse_args(argv)
@@ -68,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.quiet,
             figures=not args.no_figures,
             command=["python", "-m", "rabbit.study", *(sys.argv[1:] if argv is None else argv)],
+            max_memory=args.max_memory,
         )
         print(format_summary(summary))
         print(f"results in {args.out}/ ({', '.join(summary['files'])})")

@@ -4,9 +4,10 @@ index and yield the rows as they complete (in any order); the rows do not depend
 worker, so the study sorts them by trial index afterwards.
 
 The pool uses the "spawn" start method (fresh interpreters: no state inherited from the
-parent); its workers ignore Ctrl-C, which the parent handles. Every worker process, of the
-pool or of Dask, loads the gait family, knob map, reachable range and C core on its first
-trial and keeps them (the kind's `warm`, once per process; caches in
+parent); its workers ignore Ctrl-C, which the parent handles, and die with it (Linux:
+PR_SET_PDEATHSIG); a stopped study terminates them instead of waiting for their trials.
+Every worker process, of the pool or of Dask, loads the gait family, knob map, reachable
+range and C core on its first trial and keeps them (the kind's `warm`, once per process; caches in
 rabbit.study.closed_loop).
 """
 
@@ -16,11 +17,24 @@ import multiprocessing
 import os
 import uuid
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
+from .. import _signals
 from .._cli import InputError
 from .kinds import init_worker, run_trial
+
+
+def stop_workers(ex: ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes now (a stopped study does not wait for the
+    trials that are running; their rows would be dropped anyway)."""
+    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        if proc.is_alive():
+            proc.terminate()
+    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        proc.join(timeout=5)
+        if proc.is_alive():
+            proc.kill()
 
 
 class Pool:
@@ -34,24 +48,87 @@ class Pool:
 
     def rows(self, module: str, params: Any, seed: int, indices: list[int]) -> Iterator[dict]:
         n = max(1, min(self.workers, len(indices)))
-        ex = ProcessPoolExecutor(
-            max_workers=n,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=init_worker,
-        )
-        futures = []
+        futures: set = set()
+        with _signals.deferred():  # a signal inside the pool's locks would hang its threads
+            ex = ProcessPoolExecutor(
+                max_workers=n,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=init_worker,
+            )
+        todo = iter(indices)
+
+        def top_up() -> None:  # a few trials per worker in flight, not all of them at once
+            with _signals.deferred():
+                while len(futures) < IN_FLIGHT * n:
+                    i = next(todo, None)
+                    if i is None:
+                        return
+                    futures.add(ex.submit(run_trial, module, params, i, seed))
+
         try:
-            futures = [ex.submit(run_trial, module, params, i, seed) for i in indices]
-            for f in as_completed(futures):
-                yield f.result()
+            top_up()
+            while futures:
+                with _signals.deferred():  # a signal is raised within POLL seconds
+                    done, futures = wait(futures, timeout=POLL, return_when=FIRST_COMPLETED)
+                top_up()
+                for f in done:
+                    yield f.result()
+        except BaseException:  # Ctrl-C, SIGTERM, a failed trial, the generator closed early
+            stop_workers(ex)
+            raise
         finally:
-            ex.shutdown(wait=True, cancel_futures=True)
+            with _signals.deferred():
+                ex.shutdown(wait=True, cancel_futures=True)
+
+
+IN_FLIGHT = 4
+"""Trials submitted ahead per worker (memory and a signal's delay stay bounded)."""
+
+POLL = 0.25
+"""[s] How often the pool's parent checks for a signal while it waits for trials."""
+
+
+CONNECT_TIMEOUT = 10.0
+"""[s] A --scheduler address must answer Dask's handshake within this time (a port that
+accepts and says nothing, or another service, would otherwise hang the client for ever)."""
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Connect to `address` and read its Dask handshake within `timeout` seconds, or raise
+    InputError (one line)."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def handshake():
+        comm = await connect(address, timeout=0.9 * timeout)  # refused: OSError first
+        await comm.close()
+
+    try:
+        asyncio.run(asyncio.wait_for(handshake(), timeout))
+    except (asyncio.TimeoutError, TimeoutError):
+        raise InputError(
+            f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s (is "
+            "something else listening there?); start one (dask scheduler; dask worker "
+            "ADDRESS) or check the address"
+        ) from None
+    except (OSError, ValueError, TypeError, EOFError) as exc:
+        raise InputError(
+            f"--scheduler {address}: cannot reach the Dask scheduler ({exc}); start it "
+            "(dask scheduler; dask worker ADDRESS) or check the address"
+        ) from None
+    except Exception as exc:  # garbage from another service: distributed's own errors
+        raise InputError(
+            f"--scheduler {address}: not a Dask scheduler ({type(exc).__name__}: {exc}); "
+            "check the address"
+        ) from None
 
 
 class Dask:
     """The workers of a running Dask distributed scheduler at `address` (tcp://HOST:PORT)."""
 
-    def __init__(self, address: str, timeout: float = 20.0):
+    def __init__(self, address: str, timeout: float | None = None):
+        timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
         try:
             from distributed import Client
         except ImportError:
@@ -64,6 +141,7 @@ class Dask:
                 f"--scheduler {address}: not a scheduler address; give tcp://HOST:PORT"
             )
         self.address = address
+        _probe(address, timeout)
         try:
             self.client = Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:

@@ -115,8 +115,12 @@ def run_trial(module: str, params: Any, index: int, seed: int) -> dict:
 
 def init_worker() -> None:
     """A local pool worker's start: ignore Ctrl-C (the parent stops the study and keeps
-    what is done). What every trial needs is loaded by the first trial (run_trial), so an
+    what is done) and die with the parent (rabbit._signals.die_with_parent). What every
+    trial needs is loaded by the first trial (run_trial), so an
     error there comes back as that trial's exception."""
     import signal
 
+    from .._signals import die_with_parent
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()

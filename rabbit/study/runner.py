@@ -10,13 +10,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from .. import _signals
 from .._cli import InputError, one_line, out_dir
 from ..results import commit, commit_partial, discard, stage, write_json
+from ..sim import budget
 from . import report
 from .executors import Dask, Pool
 from .kinds import KIND_MODULES, Kind, get_kind, kind_names
@@ -103,6 +106,7 @@ def run_study(
     progress: bool = True,
     figures: bool = True,
     command: list[str] | None = None,
+    max_memory: float | None = None,
 ) -> dict:
     """Run `trials` trials of study `kind` and write DIR = `out` (trials.csv, summary.json,
     survival.png, speed_error.png); return the summary.
@@ -115,6 +119,7 @@ def run_study(
     name, a .toml or a .urdf path) and its gait or family, overriding params. Ctrl-C
     (KeyboardInterrupt, re-raised) or an error leaves an earlier DIR untouched and writes
     the completed trials to DIR.partial/.
+    max_memory [GB]: the memory budget checked first (rabbit.sim.budget.check_study).
     """
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise InputError(f"--trials must be a positive integer, got {trials!r}")
@@ -125,6 +130,9 @@ def run_study(
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"--seed must be an integer >= 0, got {seed!r}")
     k, p = resolve(kind, steps, params, model=model, gait=gait)
+    budget.check_study(
+        trials, workers or os.cpu_count() or 1, p.steps, budget.max_memory(max_memory)
+    )
     out = out_dir(out, replaced=True)
     module = KIND_MODULES[kind]
     setup = time.perf_counter()
@@ -175,7 +183,7 @@ def run_study(
     )
     if failure is not None:
         interrupted = isinstance(failure, KeyboardInterrupt)
-        why = "interrupted (Ctrl-C)" if interrupted else one_line(failure)
+        why = _signals.reason() if interrupted else one_line(failure)
         summary["partial"] = f"stopped after {len(done)} of {trials} trials: {why}"
         dst = _write(k, done, summary, out, figures=False, partial=True)
         print(
@@ -205,7 +213,7 @@ def _write(kind: Kind, rows: list[dict], summary: dict, out: Path, *, figures, p
         try:
             report.figures(rows, kind, tmp)
         except BaseException as exc:
-            why = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else one_line(exc)
+            why = _signals.reason() if isinstance(exc, KeyboardInterrupt) else one_line(exc)
             summary["partial"] = f"the figures failed: {why}"
             write_json(summary, tmp / "summary.json")
             dst = commit_partial(tmp, out)
