@@ -218,17 +218,22 @@ def silent_port():
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen(8)
+    server.settimeout(0.2)
     held: list[socket.socket] = []
+    done = threading.Event()
 
     def accept():
-        while True:
+        while not done.is_set():
             try:
                 held.append(server.accept()[0])
+            except TimeoutError:
+                continue
             except OSError:
                 return
 
     threading.Thread(target=accept, daemon=True).start()
     yield server.getsockname()[1]
+    done.set()
     server.close()
     for c in held:
         c.close()
@@ -418,6 +423,10 @@ def _gait_files() -> dict:
         "no-orbit": ({"beta": reversed_torso}, "no periodic orbit (dtheta/dt reaches zero"),
         "flat": ({"beta": flat}, "no periodic orbit"),
         "m-key": ({"M": 7, "beta": beta}, "its key 'M' = 7 does not match its beta"),
+        "family-m4": (
+            {"kind": "family", "members": [{"beta": _beta(4)}, {"beta": _beta(4)}]},
+            "no generated family functions for M = 4",
+        ),
     }
 
 
@@ -429,8 +438,9 @@ def test_every_bad_gait_file_is_one_line_and_status_2(tmp_path, name):
     data, words = _gait_files()[name]
     (tmp_path / f"{name}.json").write_text(json.dumps({"name": name, **data}))
     (tmp_path / "torso.toml").write_text(TORSO)
+    scenario = "paper-step" if name.startswith("family") else "torso.toml"
     for module, args in (
-        ("rabbit.simulate", ["--scenario", "torso.toml", "--out", "o", "--no-figures"]),
+        ("rabbit.simulate", ["--scenario", scenario, "--out", "o", "--no-figures"]),
         ("rabbit.gait", ["report"]),
     ):
         proc, _ = _cli(module, [*args, "--gait", f"{name}.json"], tmp_path)

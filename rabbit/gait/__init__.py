@@ -48,5 +48,10 @@ def load_gait(name: str | Path = "family", *, model: str | Path = "rabbit"):
     path = gait_path(name)
     data = read_gait_file(path)
     if data.get("kind") == "family":
-        return GaitFamily.from_file(path, model=model)
+        try:
+            return GaitFamily.from_file(path, model=model)
+        except InvalidGaitError:
+            raise
+        except ValueError as exc:  # e.g. members of a degree without generated functions
+            raise InvalidGaitError(f"gait family file {path}: {exc}; fix its members") from None
     return Gait.load(str(path), model=model)
