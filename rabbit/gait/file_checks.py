@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .single import InvalidGaitError
+from .errors import InvalidGaitError
 
 
 def _m_key(path: Path, data: dict, beta: np.ndarray) -> None:

@@ -17,19 +17,13 @@ from rabbit_codegen.constants import (
 )
 
 from .._library import Library, load_library
+from .errors import InvalidGaitError, UnknownGaitError
+from .file_checks import checked_gait
 from .model_record import check_gait_model
 
 GAITS_DIR = Path(__file__).resolve().parent.parent / "gaits"
 REASON_TEXT = dict(REASONS)
 HZD_KEYS = ("speed", "step_time", "step_length", "delta2", "zeta_minus", "W_minus")
-
-
-class InvalidGaitError(ValueError):
-    """The speed map is asked for a gait that has no valid periodic orbit."""
-
-
-class UnknownGaitError(KeyError):
-    pass
 
 
 @dataclass(frozen=True)
@@ -196,8 +190,6 @@ class Gait:
                 f"{path} is a gait family: give a single gait (e.g. paper), or load it with "
                 "rabbit.gait.load_gait() or GaitFamily"
             )
-        from .file_checks import checked_gait
-
         return checked_gait(
             path,
             data,

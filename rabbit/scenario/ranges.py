@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import fields
 
+from .tables import ScenarioError
+
 MAX_STEPS = 1_000_000
 """Most steps of one run (`steps`, --steps); the memory budget (rabbit.sim.budget) is the
 tighter bound for most runs."""
@@ -88,12 +90,10 @@ def out_of_range(key: str, value) -> str | None:
 
 def check_ranges(path, name: str, obj) -> None:
     """Raise ScenarioError for the first field of table `name` outside its range."""
-    from .checks import _err
-
     for f in fields(obj):
         key = f"{name}.{f.name}"
         value = getattr(obj, f.name)
         if isinstance(value, (int, float, tuple, list)):
             problem = out_of_range(key, value)
             if problem is not None:
-                raise _err(path, key, problem)
+                raise ScenarioError(f"{path}: key '{key}': {problem}")
