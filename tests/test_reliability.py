@@ -37,18 +37,24 @@ print(lib.rabbit_tiny(20.0), path)
 
 
 def _tiny(tmp_path: Path) -> tuple[Path, Path]:
-    gen, cache = tmp_path / "gen", tmp_path / "cache"
+    """A generated folder with one tiny kernel, and a stand-in core folder beside it (every
+    library is its generated kernels plus the core: RABBIT_CORE_DIR points at the stand-in)."""
+    gen, cache, core = tmp_path / "gen", tmp_path / "cache", tmp_path / "core"
     gen.mkdir()
+    core.mkdir()
     (gen / "rabbit_tiny.c").write_text(TINY_C)
+    (core / "rabbit_walk_stub.c").write_text("int rabbit_walk_stub(void) { return 0; }\n")
     return gen, cache
 
 
 def _load_in_subprocess(gen: Path, cache: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "RABBIT_CORE_DIR": str(gen.parent / "core")}
     return subprocess.run(
         [sys.executable, "-c", LOAD_TINY, str(gen), str(cache)],
         capture_output=True,
         text=True,
         timeout=120,
+        env=env,
     )
 
 

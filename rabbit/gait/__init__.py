@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .model_record import GaitModelError
 from .single import (
     GAITS_DIR,
     HZD_KEYS,
@@ -50,7 +51,7 @@ def load_gait(name: str | Path = "family", *, model: str | Path = "rabbit"):
     if data.get("kind") == "family":
         try:
             return GaitFamily.from_file(path, model=model)
-        except InvalidGaitError:
+        except (InvalidGaitError, GaitModelError):  # each names its own fix
             raise
         except ValueError as exc:  # e.g. members of a degree without generated functions
             raise InvalidGaitError(f"gait family file {path}: {exc}; fix its members") from None

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InvalidGaitError
+from .model_record import GaitModelError
 
 
 def _m_key(path: Path, data: dict, beta: np.ndarray) -> None:
@@ -43,7 +44,7 @@ def checked_gait(path: Path, data: dict, make: Callable[[np.ndarray], object]):
     try:
         gait = make(beta)
     except ValueError as exc:
-        if isinstance(exc, InvalidGaitError):
+        if isinstance(exc, (InvalidGaitError, GaitModelError)):  # each names its own fix
             raise
         raise InvalidGaitError(
             f"gait file {path}: {exc}; give a 4 x (M+1) beta of a generated degree"

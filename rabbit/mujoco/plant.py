@@ -78,6 +78,7 @@ from rabbit_codegen.params import ModelParams
 
 from .._cli import InputError
 from ..walk import Walker, WalkFall
+from .health import BAD_WARNINGS, CapturedWarnings, diverged
 from .mjcf import ACTUATOR_GEARS, TIMESTEP, build, require_mujoco
 from .plant_output import MujocoOutput, StepStats, strike_steps
 from .state import ctrl_from_u, floor_contact, mujoco_state, rabbit_state, world_feet
@@ -257,8 +258,8 @@ def run_mujoco(
     prev_qpos, prev_qvel = d.qpos.copy(), d.qvel.copy()
     wall0 = time.perf_counter()
     t = float(st["t"])
-    mj_warnings = _capture_warnings(mujoco)
-    bad_kinds = [int(getattr(mujoco.mjtWarning, f"mjWARN_{n}")) for n in _BAD]
+    mj_warnings = CapturedWarnings(mujoco)
+    bad_kinds = [int(getattr(mujoco.mjtWarning, f"mjWARN_{n}")) for n in BAD_WARNINGS]
     try:
         while True:
             if pending is not None:  # touchdown_at == "tick": the touchdown of the last tick
@@ -270,7 +271,7 @@ def run_mujoco(
                     on_step(records)
                 if len(records) >= n_steps:
                     break
-            unstable = _diverged(mujoco, d)
+            unstable = diverged(mujoco, d)
             if unstable is not None:  # before the controller reads a reset or NaN state
                 fall = fallen("diverged", unstable, t)
                 break
@@ -307,7 +308,7 @@ def run_mujoco(
                 mj_steps += 1
                 tk = t + i * h  # the time of the state this step started from
                 if any(d.warning[k].number for k in bad_kinds):  # MuJoCo reset its state
-                    fall = fallen("diverged", _diverged(mujoco, d) or "MuJoCo diverged", tk)
+                    fall = fallen("diverged", diverged(mujoco, d) or "MuJoCo diverged", tk)
                     break
                 swing = other[stance]
                 if d.sensordata[touch[stance]] > stance_load_seen[0]:
@@ -389,50 +390,3 @@ def run_mujoco(
             "lift_height": LIFT_HEIGHT,
         },
     )
-
-
-class _capture_warnings:
-    """MuJoCo's warnings (e.g. "Nan, Inf or huge value in QACC"), which it would print on
-    the console, collected by text with their counts (the run's notes say them)."""
-
-    def __init__(self, mujoco):
-        self.mujoco, self.seen = mujoco, {}
-        try:
-            self.previous = mujoco.get_mju_user_warning()
-            mujoco.set_mju_user_warning(self._on)
-            self.installed = True
-        except (AttributeError, TypeError):  # an older binding: MuJoCo prints them
-            self.installed = False
-
-    def _on(self, message: str) -> None:
-        text = " ".join(str(message).split())
-        key = text.split(" Time = ")[0]  # the same warning at other times counts once
-        self.seen[key] = self.seen.get(key, 0) + 1
-
-    def restore(self) -> None:
-        if self.installed:
-            try:
-                self.mujoco.set_mju_user_warning(self.previous)
-            except TypeError:
-                pass
-            self.installed = False
-
-
-_BAD = ("BADQPOS", "BADQVEL", "BADQACC", "BADCTRL")
-
-
-def _diverged(mujoco, d) -> str | None:
-    """Why the MuJoCo state has diverged, or None. MuJoCo resets its state (to the model's
-    rest pose) when it meets a non-finite or huge value: the controller would then read a
-    finite but unrelated state and report e.g. theta_dot_reversed, so the warning
-    counters are read as well as the state."""
-    if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-        return "the MuJoCo state is not finite"
-    for name in _BAD:
-        if d.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_{name}"))].number > 0:
-            what = name[3:].lower()
-            return (
-                f"MuJoCo met a non-finite or huge value in {what} and reset its state "
-                "(the simulation is unstable: a smaller --mujoco-timestep may help)"
-            )
-    return None
