@@ -1,6 +1,6 @@
 """Run the benchmarks: `make bench`, `python -m bench` or `python bench/run.py`.
 
-    python -m bench [--quick] [--repeats N] [--only dynamics,speed_map,closed_loop,build]
+    python -m bench [--quick] [--repeats N] [--only dynamics,speed_map,closed_loop,build,torque_filter]
                     [--json bench/results.json]
 
 Writes bench/results.json (every row with its repeats' median, min and max, the machine and
@@ -26,7 +26,7 @@ if __package__ in (None, ""):  # `python bench/run.py`
 
 from bench.common import BENCH_DIR, REPO_ROOT, MissingDependency, Row, temporary_dir  # noqa: E402
 
-SECTIONS = ("dynamics", "speed_map", "closed_loop", "build")
+SECTIONS = ("dynamics", "speed_map", "closed_loop", "build", "torque_filter")
 TIME_LIMIT = 600.0
 
 

@@ -130,6 +130,32 @@ static int dual_active_set(const tf_scaled *S, double x[NU], double mult[NC], in
     for (int k = 0; k < NU; k++) J[i][k] = i == k ? 1.0 : 0.0, R[i][k] = 0.0;
   }
   if (S->impossible) return 1;
+  /* warm start: every violated bound at once. With H = I and orthogonal unit normals the
+   * minimiser on those bounds is the clipped point, their multipliers are the clipped
+   * distances (>= 0), N_A = J1 with R = I, and J is a signed permutation: a GI state. */
+  {
+    int used[NU] = {0, 0, 0, 0};
+    for (int k = 0; k < S->m; k++) {
+      if (S->id[k] < NG) continue;
+      int i = (S->id[k] - NG) % NU;
+      if (used[i] || S->e[k] <= tol) continue; /* slack at x = 0 is -e_k */
+      used[i] = 1;
+      act[q] = k;
+      inact[k] = 1;
+      u[q] = S->e[k];
+      x[i] = S->n[k][i] * S->e[k];
+      q++;
+    }
+    int col = 0;
+    for (int j = 0; j < q; j++, col++)
+      for (int r0 = 0; r0 < NU; r0++) J[r0][col] = S->n[act[j]][r0];
+    for (int i = 0; i < NU; i++) {
+      if (used[i]) continue;
+      for (int r0 = 0; r0 < NU; r0++) J[r0][col] = r0 == i ? 1.0 : 0.0;
+      col++;
+    }
+    for (int j = 0; j < q; j++) R[j][j] = 1.0;
+  }
   for (;;) {
     /* step 1: the most violated constraint */
     int p = -1;
@@ -187,7 +213,7 @@ static int dual_active_set(const tf_scaled *S, double x[NU], double mult[NC], in
         for (int i = NU - 1; i > q; i--) {
           double a = d[i - 1], b = d[i];
           if (b == 0.0) continue;
-          double h = hypot(a, b), cs = a / h, sn = b / h;
+          double h = sqrt(a * a + b * b), cs = a / h, sn = b / h; /* |a|, |b| <= 1 */
           d[i - 1] = h, d[i] = 0.0;
           for (int k = 0; k < NU; k++) {
             double j0 = J[k][i - 1], j1 = J[k][i];
@@ -213,7 +239,7 @@ static int dual_active_set(const tf_scaled *S, double x[NU], double mult[NC], in
       for (int k = l; k < q - 1; k++) {
         double a = R[k][k], b = R[k + 1][k];
         if (b != 0.0) {
-          double h = hypot(a, b), cs = a / h, sn = b / h;
+          double h = sqrt(a * a + b * b), cs = a / h, sn = b / h; /* |a|, |b| <= 1 */
           for (int j = k; j < q - 1; j++) {
             double r0 = R[k][j], r1 = R[k + 1][j];
             R[k][j] = cs * r0 + sn * r1;
@@ -517,25 +543,33 @@ int rabbit_torque_filter_ex(const rabbit_torque_filter_params *p, const double F
     info->violation = NAN;
     return RABBIT_TF_ERROR;
   }
-  setup(&P, p, F0, Fu, u_cmd);
-
-  /* 1. fast path */
-  int changed = 0;
-  for (int i = 0; i < NU; i++) {
-    u[i] = P.L > 0.0 ? clampd(P.c[i], -P.L, P.L) : P.c[i];
-    if (u[i] != P.c[i]) changed = 1;
-  }
-  if (max_violation(&P, u) <= 0.0) {
+  /* 1. fast path: clip, evaluate F, check (before any set-up) */
+  {
+    double L = p->limit, ft = F0[0], fn = F0[1];
+    int changed = 0;
     for (int i = 0; i < NU; i++) {
-      nu[i] = -P.w[i] * (u[i] - P.c[i]);
-      info->nu[i] = nu[i];
-      if (nu[i] != 0.0) info->active |= 1 << (NG + i);
-      u_out[i] = u[i];
+      double v = u_cmd[i];
+      if (L > 0.0) v = clampd(v, -L, L);
+      changed |= v != u_cmd[i];
+      u[i] = v;
+      ft += Fu[2 * i] * v;
+      fn += Fu[2 * i + 1] * v;
     }
-    info->violation = 0.0;
-    info->method = RABBIT_TF_METHOD_FAST;
-    return changed ? RABBIT_TF_CLIPPED : RABBIT_TF_INACTIVE;
+    int ok = p->normal_force_min - fn <= 0.0;
+    if (p->mu_c > 0.0) ok = ok && ft - p->mu_c * fn <= 0.0 && -ft - p->mu_c * fn <= 0.0;
+    if (ok) {
+      for (int i = 0; i < NU; i++) {
+        nu[i] = -p->weight[i] * (u[i] - u_cmd[i]);
+        info->nu[i] = nu[i];
+        if (nu[i] != 0.0) info->active |= 1 << (NG + i);
+        u_out[i] = u[i];
+      }
+      info->violation = 0.0;
+      info->method = RABBIT_TF_METHOD_FAST;
+      return changed ? RABBIT_TF_CLIPPED : RABBIT_TF_INACTIVE;
+    }
   }
+  setup(&P, p, F0, Fu, u_cmd);
 
   /* 2. dual active set, certified; 3. else the enumeration */
   status = RABBIT_TF_ACTIVE;
