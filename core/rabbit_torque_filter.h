@@ -25,11 +25,13 @@
  *  2. Goldfarb-Idnani dual active-set method (Math. Programming 27, 1983) on the scaled
  *     problem x = sqrt(W) (u - c): minimize |x|^2/2 subject to the (up to 11) constraints
  *     n_k.x >= e_k (the general ones with unit normals). It starts at the unconstrained
- *     minimum x = 0 (u = c), adds the most violated constraint, and keeps the active normals
- *     in a QR factorisation N_A = J R (J orthogonal 4x4, R upper triangular, Givens updates);
- *     a constraint whose multiplier would turn negative is dropped (partial step). Every
- *     iterate is dual feasible (multipliers >= 0) and the method ends, after finitely many
- *     steps, at the first primal feasible point: the exact optimum. Typically 1-4 additions.
+ *     minimum x = 0 (u = c) with every violated bound already added (with H = I and
+ *     orthogonal unit normals that is the clipped point, an exact GI state), then adds the
+ *     most violated constraint, keeping the active normals in a QR factorisation N_A = J R
+ *     (J orthogonal 4x4, R upper triangular, Givens updates); a constraint whose multiplier
+ *     would turn negative is dropped (partial step). Every iterate is dual feasible
+ *     (multipliers >= 0) and the method ends, after finitely many steps, at the first primal
+ *     feasible point: the exact optimum. On model states 2.3 active-set changes on average.
  *  3. KKT certificate: with the multipliers lambda_j >= 0 (contact) and nu_i (box) the code
  *     checks primal feasibility (box exactly: the result is clamped; g_j <= tol), dual
  *     feasibility (lambda >= 0, nu of the right sign), complementarity and stationarity
@@ -38,7 +40,8 @@
  *     iteration cap), a general fallback runs: the exhaustive enumeration of the active sets
  *     (contact set S, |S| <= 2, times a free/lower/upper pattern of the 4 bounds; each an
  *     at most 2x2 linear system), keeping the KKT point of least cost. It is exact and slow
- *     (567 candidates, ~10 us); rabbit_torque_filter_info.method says which path answered.
+ *     (567 candidates, about 100 times step 2); rabbit_torque_filter_info.method says which
+ *     path answered. In the tests (10,000 random cases) step 2 was always certified.
  *
  * Infeasible case (no u in the box satisfies g <= 0; GI detects it): a lexicographic rule.
  *     t* = min over the box of max_j g_j(u)          (the smallest worst violation, in N)
@@ -60,7 +63,12 @@
  * RABBIT_TF_FAILED (never seen in the tests) means that neither path produced a KKT point;
  * u_out is then the clipped command.
  *
- * Thread safety: no globals, no heap, no static state; C99; all work on the stack (~1 KiB).
+ * Cost (bench/torque_filter.py, bare C, -O2, as multiples of one rabbit_forward_dynamics call
+ * measured in the same run, about 0.23 us on the development machine): inactive or clipped
+ * 0.1x (~25 ns), active 1.6-1.8x (~0.4 us), infeasible 5.4x (~1.3 us).
+ *
+ * Thread safety: no globals, no heap, no mutable static state; C99; all work on the stack
+ * (~1.5 KiB).
  *
  * Getting F0 and Fu: the stance reaction is F = M (p_com'' + (0, g)) with
  * ddq = D^-1 (B u - H) affine in u, so with the generated rabbit_stance_force and

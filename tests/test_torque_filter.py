@@ -156,10 +156,11 @@ class Reference:
             {"printLevel": "none", "error_on_fail": False},
         )
 
-    def solve(self, c, w, A, b, L):
+    def solve(self, c, w, A, b, L, status=False):
         lb = -L * np.ones(4) if L > 0 else -1e20 * np.ones(4)
         sol = self.qp(h=np.diag(w), g=-w * c, a=A, lba=-1e20 * np.ones(3), uba=b, lbx=lb, ubx=-lb)
-        return np.asarray(sol["x"]).ravel()
+        x = np.asarray(sol["x"]).ravel()
+        return (x, bool(self.qp.stats()["success"])) if status else x
 
     @staticmethod
     def t_star(A, b, L):
@@ -193,6 +194,7 @@ def test_random_cases_against_qpoases_and_kkt(lib, reference):
     L, fmin = 150.0, 20.0
     counts = {INACTIVE: 0, CLIPPED: 0, ACTIVE: 0, INFEASIBLE: 0}
     worst = {"u_rel": 0.0, "viol": 0.0, "t_star": 0.0, "infeas_u_rel": 0.0}
+    worst["second_stage_relaxed"] = 0
     for k in range(N_CASES):
         F0, Fu, c, mu, w = F0s[k], Fus[k], us[k], mus[k], ws[k]
         f = Filter(lib, L, fmin, mu, w)
@@ -210,10 +212,14 @@ def test_random_cases_against_qpoases_and_kkt(lib, reference):
             assert abs(info.violation - t_ref) <= 1e-7 * (1 + t_ref), (k, info.violation, t_ref)
             assert abs(np.max(g) - info.violation) <= 1e-9 * (1 + t_ref)
             worst["t_star"] = max(worst["t_star"], abs(info.violation - t_ref) / (1 + t_ref))
-            # second stage: the closest torque with g_j <= t* (relaxed by 1e-9 for qpOASES)
-            ref = reference.solve(c, w, A, b + t_ref + 1e-9, L)
+            # second stage: the closest torque with g_j <= t* (qpOASES on the relaxed QP;
+            # where it fails on the degenerate set, relaxed by 1e-9 more and compared at 1e-5)
+            ref, ok = reference.solve(c, w, A, b + t_ref, L, status=True)
+            if not ok:
+                ref = reference.solve(c, w, A, b + t_ref + 1e-9, L)
+                worst["second_stage_relaxed"] += 1
             err = np.max(np.abs(u - ref)) / (1 + np.max(np.abs(ref)))
-            assert err <= 1e-5, (k, u, ref)
+            assert err <= (1e-6 if ok else 1e-5), (k, u, ref)
             worst["infeas_u_rel"] = max(worst["infeas_u_rel"], err)
         else:
             assert np.all(g <= 1e-9 * (1 + np.abs(b))), (k, g)
