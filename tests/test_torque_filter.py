@@ -5,7 +5,8 @@ The unit is compiled on its own into a shared library in tmp_path with the stric
 
 How the 10,000 random cases are checked (realistic magnitudes: F0 ~ ±300 N, Fu ~ ±5 1/m,
 u_cmd ~ ±300 N m, L = 150 N m, F_min = 20 N, mu_c in 0.5..0.7, weights 1 or 0.5..2; a third of
-the cases with a tenth of the torque authority, so that about a quarter are infeasible):
+the cases with a loaded foot, a third with a tenth of the torque authority; the sample gives
+15 % inactive, 30 % clipped, 47 % active, 8 % infeasible):
 
 * every case, feasible or not, by the KKT conditions from the filter's own multipliers,
   recomputed here in numpy: the box holds exactly, g_j <= t* + 1e-9 (t* = 0 when feasible),
@@ -17,8 +18,9 @@ the cases with a tenth of the torque authority, so that about a quarter are infe
 * the infeasible cases' t* against SciPy's HiGHS linear program min t s.t. g_j(u) <= t over
   the box, then the second stage (qpOASES with b_j + t*): same violation, same torque.
 
-Both paths of the filter are compared: the dual active-set method and, on a subset, the
-exhaustive enumeration (force_fallback = 1).
+Both paths of the filter are compared: the dual active-set method and, on 1,500 cases, the
+exhaustive enumeration (force_fallback = 1). 2,000 more cases vary F_min (-10, 0, 50 N), mu_c
+(0.05..1.5), drop the limit and make Fu rank-deficient. The whole file runs in about 20 s.
 """
 
 from __future__ import annotations
@@ -164,6 +166,7 @@ class Reference:
 
     @staticmethod
     def t_star(A, b, L):
+        box = (-L, L) if L > 0 else (None, None)
         from scipy.optimize import linprog
 
         # min t  s.t.  A u - t <= b, -L <= u <= L
@@ -171,7 +174,7 @@ class Reference:
             c=[0, 0, 0, 0, 1],
             A_ub=np.hstack([A, -np.ones((3, 1))]),
             b_ub=b,
-            bounds=[(-L, L)] * 4 + [(None, None)],
+            bounds=[box] * 4 + [(None, None)],
             method="highs",
             options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
         )
@@ -186,58 +189,96 @@ def reference():
     return Reference()
 
 
+def _check_case(lib, reference, F0, Fu, c, mu, w, L, fmin, worst, k):
+    """One case: KKT from the filter's own multipliers, then the reference solvers."""
+    st, u, info = Filter(lib, L, fmin, mu, w)(F0, Fu, c)
+    assert st in (INACTIVE, CLIPPED, ACTIVE, INFEASIBLE), (k, st)
+    box = L if L > 0 else math.inf
+    A, b = constraints(F0, Fu, fmin, mu)
+    lam, nu = np.array(info.lam[:]), np.array(info.nu[:])
+    shift = info.t_star if st == INFEASIBLE else 0.0
+    check_kkt(u, c, w, A, b, box, lam, nu, shift)
+    g = A @ u - b
+    if st == INFEASIBLE:
+        t_ref = reference.t_star(A, b, L)
+        assert t_ref > 0
+        assert abs(info.violation - t_ref) <= 1e-7 * (1 + t_ref), (k, info.violation, t_ref)
+        assert abs(np.max(g) - info.violation) <= 1e-9 * (1 + t_ref)
+        worst["t_star"] = max(worst["t_star"], abs(info.violation - t_ref) / (1 + t_ref))
+        # second stage: the closest torque with g_j <= t* (qpOASES on the relaxed QP; where
+        # it fails on the degenerate set, relaxed by 1e-9 more and compared at 1e-5)
+        ref, ok = reference.solve(c, w, A, b + t_ref, L, status=True)
+        if not ok:
+            ref = reference.solve(c, w, A, b + t_ref + 1e-9, L)
+            worst["second_stage_relaxed"] += 1
+        err = np.max(np.abs(u - ref)) / (1 + np.max(np.abs(ref)))
+        assert err <= (1e-6 if ok else 1e-5), (k, u, ref)
+        worst["infeas_u_rel"] = max(worst["infeas_u_rel"], err)
+    else:
+        assert np.all(g <= 1e-9 * (1 + np.abs(b))), (k, g)
+        assert info.violation <= 1e-9 * (1 + np.abs(b).max())
+        worst["viol"] = max(worst["viol"], info.violation)
+        ref = reference.solve(c, w, A, b, L)
+        err = np.max(np.abs(u - ref)) / (1 + np.max(np.abs(ref)))
+        assert err <= 1e-6, (k, st, u, ref)
+        worst["u_rel"] = max(worst["u_rel"], err)
+    if st in (INACTIVE, CLIPPED):
+        assert info.method == FAST
+        assert np.array_equal(u, np.clip(c, -box, box))
+        assert (st == INACTIVE) == np.array_equal(u, c)
+    else:
+        assert info.method == DUAL, (k, info.method)  # the fallback was never needed
+    return st
+
+
+def _worst():
+    return {
+        "u_rel": 0.0,
+        "viol": 0.0,
+        "t_star": 0.0,
+        "infeas_u_rel": 0.0,
+        "second_stage_relaxed": 0,
+    }
+
+
 @requires_gcc
 def test_random_cases_against_qpoases_and_kkt(lib, reference):
     """10,000 random cases: KKT from the filter's multipliers, the same optimum as qpOASES,
     and for the infeasible ones t* as HiGHS and the second stage as qpOASES."""
     F0s, Fus, us, mus, ws = random_cases(N_CASES, seed=19)
-    L, fmin = 150.0, 20.0
     counts = {INACTIVE: 0, CLIPPED: 0, ACTIVE: 0, INFEASIBLE: 0}
-    worst = {"u_rel": 0.0, "viol": 0.0, "t_star": 0.0, "infeas_u_rel": 0.0}
-    worst["second_stage_relaxed"] = 0
+    worst = _worst()
     for k in range(N_CASES):
-        F0, Fu, c, mu, w = F0s[k], Fus[k], us[k], mus[k], ws[k]
-        f = Filter(lib, L, fmin, mu, w)
-        st, u, info = f(F0, Fu, c)
-        assert st in counts, (k, st)
+        st = _check_case(
+            lib, reference, F0s[k], Fus[k], us[k], mus[k], ws[k], 150.0, 20.0, worst, k
+        )
         counts[st] += 1
-        A, b = constraints(F0, Fu, fmin, mu)
-        lam, nu = np.array(info.lam[:]), np.array(info.nu[:])
-        shift = info.t_star if st == INFEASIBLE else 0.0
-        check_kkt(u, c, w, A, b, L, lam, nu, shift)
-        g = A @ u - b
-        if st == INFEASIBLE:
-            t_ref = reference.t_star(A, b, L)
-            assert t_ref > 0
-            assert abs(info.violation - t_ref) <= 1e-7 * (1 + t_ref), (k, info.violation, t_ref)
-            assert abs(np.max(g) - info.violation) <= 1e-9 * (1 + t_ref)
-            worst["t_star"] = max(worst["t_star"], abs(info.violation - t_ref) / (1 + t_ref))
-            # second stage: the closest torque with g_j <= t* (qpOASES on the relaxed QP;
-            # where it fails on the degenerate set, relaxed by 1e-9 more and compared at 1e-5)
-            ref, ok = reference.solve(c, w, A, b + t_ref, L, status=True)
-            if not ok:
-                ref = reference.solve(c, w, A, b + t_ref + 1e-9, L)
-                worst["second_stage_relaxed"] += 1
-            err = np.max(np.abs(u - ref)) / (1 + np.max(np.abs(ref)))
-            assert err <= (1e-6 if ok else 1e-5), (k, u, ref)
-            worst["infeas_u_rel"] = max(worst["infeas_u_rel"], err)
-        else:
-            assert np.all(g <= 1e-9 * (1 + np.abs(b))), (k, g)
-            assert info.violation <= 1e-9 * (1 + np.abs(b).max())
-            worst["viol"] = max(worst["viol"], info.violation)
-            ref = reference.solve(c, w, A, b, L)
-            err = np.max(np.abs(u - ref)) / (1 + np.max(np.abs(ref)))
-            assert err <= 1e-6, (k, st, u, ref)
-            worst["u_rel"] = max(worst["u_rel"], err)
-        if st in (INACTIVE, CLIPPED):
-            assert info.method == FAST
-            assert np.array_equal(u, np.clip(c, -L, L))
-            assert (st == INACTIVE) == np.array_equal(u, c)
-        else:
-            assert info.method == DUAL, (k, info.method)  # the fallback was never needed
     print(f"\ncounts {counts}; worst {worst}")
     # the sample covers every branch
     assert min(counts.values()) >= 200, counts
+
+
+@requires_gcc
+def test_other_parameters_and_degenerate_maps(lib, reference):
+    """2,000 more: F_min in {-10, 0, 50} N (0 puts the apex of the cone in play), mu_c in
+    0.05..1.5, no limit for a quarter, and a rank-1 Fu (a row or all columns parallel) for a
+    third: the same checks."""
+    F0s, Fus, us, _, ws = random_cases(2000, seed=23)
+    rng = np.random.default_rng(29)
+    counts = {INACTIVE: 0, CLIPPED: 0, ACTIVE: 0, INFEASIBLE: 0}
+    worst = _worst()
+    for k in range(len(us)):
+        Fu = Fus[k].copy()
+        if k % 3 == 1:
+            Fu[rng.integers(2)] = 0.0  # only F_t or only F_n can be changed
+        elif k % 3 == 2:
+            Fu = np.outer(rng.uniform(-1, 1, 2), rng.uniform(-5, 5, 4))  # all parallel
+        L = 0.0 if k % 4 == 3 else 150.0
+        fmin, mu = (-10.0, 0.0, 50.0)[k % 3], rng.uniform(0.05, 1.5)
+        st = _check_case(lib, reference, F0s[k], Fu, us[k], mu, ws[k], L, fmin, worst, k)
+        counts[st] += 1
+    print(f"\ncounts {counts}; worst {worst}")
+    assert min(counts.values()) >= 50, counts
 
 
 @requires_gcc
