@@ -440,3 +440,22 @@ def test_short_api_and_aliasing(lib):
             )
             == st
         )
+
+
+@requires_gcc
+def test_threads_give_the_serial_answers(lib):
+    """No globals or static state: 4 threads (ctypes releases the GIL) reproduce the serial
+    results bit for bit."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    F0s, Fus, us, mus, ws = random_cases(2000, seed=31)
+
+    def run(ks):
+        return [Filter(lib, 150.0, 20.0, mus[k], ws[k])(F0s[k], Fus[k], us[k])[1] for k in ks]
+
+    serial = run(range(2000))
+    with ThreadPoolExecutor(4) as pool:
+        parts = list(pool.map(run, [range(j, 2000, 4) for j in range(4)]))
+    for j, part in enumerate(parts):
+        for i, u in enumerate(part):
+            assert np.array_equal(u, serial[j + 4 * i])
