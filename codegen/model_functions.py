@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import casadi as ca
 
-from . import dynamics, impact, kinematics
+from . import dynamics, impact, kinematics, robust_functions
 from .emit import CModule
+from .linalg import ldl_solve
 from .params import ModelParams
 
 Q_DOC = (
@@ -14,46 +15,13 @@ Q_DOC = (
 )
 DQ_DOC = "angular velocities dq1..dq5 [rad/s]"
 U_DOC = "joint torques u1..u4 [N m] (stance knee, stance hip, swing hip, swing knee)"
+PORT_DOCS = {"q": Q_DOC, "dq": DQ_DOC, "u": U_DOC}
 
 
 # Chunk sizes of the batched forward dynamics (rabbit_forward_dynamics_batch<K>). The
 # runtime covers N states with chunks of the largest size, then of the smaller, then single
 # calls; 256 keeps the Python cost per chunk (one ctypes call) below 1 % of the C.
 BATCH_CHUNKS = (256, 16)
-
-
-def ldl_solve(D, b):
-    """x = D^-1 b by D = L diag(d) L^T, for symmetric positive definite D (no pivoting).
-
-    For the 5x5 mass matrix it needs 946 operations where ca.solve's symbolic QR needs
-    1206 (about 0.21 against 0.29 us per state in C); the two agree to rounding.
-    """
-    n = D.shape[0]
-    L = [[None] * n for _ in range(n)]
-    d = [None] * n
-    for j in range(n):
-        s = D[j, j]
-        for k in range(j):
-            s = s - L[j][k] * L[j][k] * d[k]
-        d[j] = s
-        for i in range(j + 1, n):
-            s = D[i, j]
-            for k in range(j):
-                s = s - L[i][k] * L[j][k] * d[k]
-            L[i][j] = s / d[j]
-    y = [None] * n
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s = s - L[i][k] * y[k]
-        y[i] = s
-    x = [None] * n
-    for i in reversed(range(n)):
-        s = y[i] / d[i]
-        for k in range(i + 1, n):
-            s = s - L[k][i] * x[k]
-        x[i] = s
-    return ca.vertcat(*x)
 
 
 def _batch_kernel(p: ModelParams) -> ca.Function:
@@ -208,4 +176,5 @@ def build_model_module(p: ModelParams) -> CModule:
             ),
         ],
     )
+    robust_functions.add_model_functions(mod, p, PORT_DOCS)
     return mod

@@ -15,9 +15,9 @@ import dataclasses
 
 import casadi as ca
 
-from . import dynamics, impact, kinematics
+from . import dynamics, impact, kinematics, robust_functions
 from .emit import CModule
-from .model_functions import DQ_DOC, Q_DOC, U_DOC
+from .model_functions import DQ_DOC, PORT_DOCS, Q_DOC, U_DOC
 from .params import (
     LINK_KEYS,
     N_PLANT_PARAMS,
@@ -126,4 +126,5 @@ def build_plant_module(p: ModelParams) -> CModule:
             ),
         ],
     )
+    robust_functions.add_plant_functions(mod, ps, PORT_DOCS, pi)
     return mod

@@ -180,7 +180,16 @@ _API_DOC = """\
  *      docs/control.md). A new gait may start here; then integrate the rest of the tick.
  *   5. Falls: stop when the hip height, dtheta/dt = dq[0], the normal force grf[1] or the
  *      swing-foot height go out of range, or when no impact comes.
- *   Cost per call and the measured times: docs/embedding.md."""
+ *   Cost per call and the measured times: docs/embedding.md.
+ *
+ * ROBUST-WALKING KERNELS (docs/control.md; the walking loop does not call them yet)
+ *   rabbit_stance_reaction_affine(q, dq, tau_dist) -> F0, Fu: the stuck stance reaction
+ *     F = F0 + Fu u, exactly (the contact constraints of a torque filter are linear in u).
+ *   rabbit_momentum(q, dq) -> p = D dq; rabbit_momentum_rate_free(q, dq) -> n, p with
+ *     dp/dt = B (u + tau_dist) + n: the generalized-momentum disturbance observer.
+ *   rabbit_sliding_dynamics(q, dq, u, tau_dist, mu_s) -> ddq, ddx_f, F, kn (and
+ *     rabbit_plant_sliding_dynamics(..., params)): the stance foot sliding under Coulomb
+ *     friction, F_x = -mu_s F_n; the stick-slip rule is in its doc."""
 
 
 def _function_names(modules: list[CModule]) -> list[str]:

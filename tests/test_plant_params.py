@@ -24,7 +24,14 @@ from rabbit_codegen.params import (
 )
 from rabbit_codegen.plant_functions import build_plant_module
 
-FUNCTIONS = ("forward_dynamics", "stance_force", "swing_foot", "kinematics", "impact_map")
+FUNCTIONS = (
+    "forward_dynamics",
+    "stance_force",
+    "swing_foot",
+    "kinematics",
+    "impact_map",
+    "sliding_dynamics",
+)
 OWN_TOL = {"impact_map": 1e-11}
 """Relative agreement with the plain functions at the model's own params: 1e-12, but the
 impact map's 9x9 symbolic QR solve, whose constants the plain function folds at codegen
@@ -42,6 +49,13 @@ def _inputs(name: str, rng) -> list[np.ndarray]:
         "swing_foot": [q, dq],
         "kinematics": [q],
         "impact_map": [q, dq],
+        "sliding_dynamics": [
+            q,
+            dq,
+            20 * rng.standard_normal(4),
+            5 * rng.standard_normal(4),
+            rng.uniform(-1.0, 1.0, 1),
+        ],
     }[name]
 
 
