@@ -52,8 +52,8 @@ SLIDING_DOC = (
     "of rabbit_stance_force: stick if F_y > 0 and |F_x| <= mu F_y, else slide with "
     "s = -sign(F_x) (mu_s = -mu sign(F_x): the foot moves against the friction it lacks), "
     "integrating (q, dq, x_f, dx_f) with these accelerations and mu_s held until dx_f "
-    "crosses zero. F_y < 0 is lift-off. kn <= 0 (Painleve: for s = -1 at walking poses "
-    "from mu of about 0.6) means the rigid slide has no unique solution: a judge must "
+    "crosses zero. F_y < 0 is lift-off. kn <= 0 (Painleve: on the family orbit for s = -1 "
+    "from mu = 0.61 late in the step) means the rigid slide has no unique solution: a judge must "
     "choose (e.g. jam, i.e. keep the foot stuck, and count it). At mu_s = -F_x/F_y of the "
     "stuck reaction this is the stuck motion (ddx_f = 0)."
 )

@@ -340,3 +340,28 @@ def test_frictionless_slide_conserves_horizontal_momentum(model, fns):
         p.total_mass * (x[11] + (_com_jacobian(p, x[:5]) @ x[5:10])[0]) for x in xs
     ]  # fmt: skip
     assert np.ptp(px) <= 1e-9 * max(1.0, np.abs(px).max()), np.ptp(px)
+
+
+def test_painleve_on_the_family_orbit(fns):
+    """The docs' numbers: on the family orbit at 1.0 m/s a backward slide (s = -1) is Painleve
+    from mu about 0.61 late in the step (none for sigma <= 0.5), a forward one from about 0.96."""
+    from math import comb
+
+    from rabbit.gait import load_gait
+
+    family = load_gait("family")
+    gait = family.gait(family.chart(1.0)[0])
+    orbit, beta = gait.orbit(), gait.beta
+    M = beta.shape[1] - 1
+    back, fwd = [], []
+    for sigma, theta in zip(orbit["sigma"], orbit["theta"]):
+        bern = np.array([comb(M, k) * sigma**k * (1 - sigma) ** (M - k) for k in range(M + 1)])
+        q = np.concatenate([[theta], beta @ bern])
+        k0 = _kn(fns, q, 0.0)
+        k1 = _kn(fns, q, 1.0) - k0  # kn is affine in mu_s
+        back.append((k0 / k1 if k1 > 0 else np.inf, sigma))
+        fwd.append(-k0 / k1 if k1 < 0 else np.inf)
+    mu_back, sigma_back = min(back)
+    assert 0.58 < mu_back < 0.65 and 0.6 < sigma_back < 0.85, (mu_back, sigma_back)
+    assert all(mu == np.inf for mu, s in back if s <= 0.5)
+    assert 0.9 < min(fwd) < 1.0, min(fwd)
