@@ -37,16 +37,22 @@ def extended_mass_matrix(q, p: ModelParams):
     return De
 
 
-def impact_map(q, dq, p: ModelParams) -> dict:
+def impact_map(q, dq, p: ModelParams, stance_velocity=None) -> dict:
     """Post-impact state (relabeled), impulse on the new stance foot, old-stance lift-off velocity.
 
     Returns q_plus, dq_plus (relabeled), impulse (2, [N s]), liftoff_velocity (2, [m/s]) and
     dq_unrelabeled (the post-impact angular velocities before relabeling).
+
+    stance_velocity: the world velocity (2) of the old stance foot before impact, for a foot
+    that slides (None: at rest). It adds to the pre-impact velocity of every point, so
+    dp_sw- = J_sw(q) dq + stance_velocity; the post-impact state is the same function of
+    dq_e- (the new stance foot stops, the old one leaves at -J_sw(q) dq+).
     """
     De = extended_mass_matrix(q, p)
     J_foot = ca.jacobian(swing_foot(q, p), q)
     E = ca.horzcat(ca.SX.zeros(2, N_DOF), ca.SX.eye(2))
-    dqe_minus = ca.vertcat(dq, J_foot @ dq)
+    foot_velocity = J_foot @ dq if stance_velocity is None else J_foot @ dq + stance_velocity
+    dqe_minus = ca.vertcat(dq, foot_velocity)
     K = ca.vertcat(ca.horzcat(De, -E.T), ca.horzcat(E, ca.SX.zeros(2, 2)))
     sol = ca.solve(K, ca.vertcat(De @ dqe_minus, ca.SX.zeros(2, 1)))
     dq_post = sol[:N_DOF]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from . import contact
+from . import contact, impact
 from .emit import CModule
 from .params import ModelParams
 
@@ -54,8 +54,16 @@ SLIDING_DOC = (
     "integrating (q, dq, x_f, dx_f) with these accelerations and mu_s held until dx_f "
     "crosses zero. F_y < 0 is lift-off. kn <= 0 (Painleve: on the family orbit for s = -1 "
     "from mu = 0.61 late in the step) means the rigid slide has no unique solution: a judge must "
-    "choose (e.g. jam, i.e. keep the foot stuck, and count it). At mu_s = -F_x/F_y of the "
+    "choose (e.g. jam, i.e. keep the foot stuck, and count it). An impact while sliding: "
+    "rabbit_sliding_impact_map. At mu_s = -F_x/F_y of the "
     "stuck reaction this is the stuck motion (ddx_f = 0)."
+)
+
+SLIDING_IMPACT_DOC = (
+    "rabbit_impact_map when the old stance foot slides at dx_f at the impact: the rigid "
+    "impact on the 7-DOF model with dp_sw- = J_sw dq + (dx_f, 0) (every point moves dx_f "
+    "faster); equal to rabbit_impact_map at dx_f = 0. After it the new stance foot is at "
+    "rest (stuck: apply the stick rule of rabbit_sliding_dynamics at the post-impact state)."
 )
 
 
@@ -92,6 +100,7 @@ def add_model_functions(mod: CModule, p: ModelParams, docs: dict) -> None:
         ],
     )
     _add_sliding(mod, "rabbit_sliding_dynamics", SLIDING_DOC, p, docs, None)
+    _add_sliding_impact(mod, "rabbit_sliding_impact_map", SLIDING_IMPACT_DOC, p, None)
 
 
 def add_plant_functions(mod: CModule, ps: ModelParams, docs: dict, pi) -> None:
@@ -99,6 +108,8 @@ def add_plant_functions(mod: CModule, ps: ModelParams, docs: dict, pi) -> None:
     params input, pi its (name, symbol, doc) port."""
     doc = "rabbit_sliding_dynamics of the model with link parameters params."
     _add_sliding(mod, "rabbit_plant_sliding_dynamics", doc, ps, docs, pi)
+    doc = "rabbit_sliding_impact_map of the model with link parameters params."
+    _add_sliding_impact(mod, "rabbit_plant_sliding_impact_map", doc, ps, pi)
 
 
 def _add_sliding(mod: CModule, name: str, doc: str, p: ModelParams, docs: dict, pi) -> None:
@@ -128,6 +139,33 @@ def _add_sliding(mod: CModule, name: str, doc: str, p: ModelParams, docs: dict, 
                 kn,
                 "G_nn - mu_s G_nt [m/(s^2 N)], G the foot's inverse inertia: > 0 well posed, "
                 "<= 0 Painleve (no unique slide; see the function doc)",
+            ),
+        ],
+    )
+
+
+def _add_sliding_impact(mod: CModule, name: str, doc: str, p: ModelParams, pi) -> None:
+    q = ca.SX.sym("q", 5)
+    dq = ca.SX.sym("dq", 5)
+    dxf = ca.SX.sym("dx_f")
+    imp = impact.impact_map(q, dq, p, ca.vertcat(dxf, 0))
+    inputs = [
+        ("q", q, "pre-impact angles [rad] (swing foot on the ground)"),
+        ("dq", dq, "pre-impact velocities [rad/s]"),
+        ("dx_f", dxf, "horizontal velocity of the sliding stance foot before impact [m/s]"),
+    ]
+    mod.add(
+        name,
+        doc,
+        inputs + ([pi] if pi is not None else []),
+        [
+            ("q_plus", imp["q_plus"], "post-impact angles, relabeled [rad]"),
+            ("dq_plus", imp["dq_plus"], "post-impact velocities, relabeled [rad/s]"),
+            ("impulse", imp["impulse"], "ground impulse on the new stance foot (x, y) [N s]"),
+            (
+                "liftoff",
+                imp["liftoff_velocity"],
+                "old stance foot world velocity after impact (x, y) [m/s]",
             ),
         ],
     )

@@ -189,7 +189,9 @@ _API_DOC = """\
  *     dp/dt = B (u + tau_dist) + n: the generalized-momentum disturbance observer.
  *   rabbit_sliding_dynamics(q, dq, u, tau_dist, mu_s) -> ddq, ddx_f, F, kn (and
  *     rabbit_plant_sliding_dynamics(..., params)): the stance foot sliding under Coulomb
- *     friction, F_x = -mu_s F_n; the stick-slip rule is in its doc."""
+ *     friction, F_x = -mu_s F_n; the stick-slip rule is in its doc.
+ *   rabbit_sliding_impact_map(q, dq, dx_f) (and rabbit_plant_...): rabbit_impact_map when
+ *     the old stance foot slides at dx_f at the impact."""
 
 
 def _function_names(modules: list[CModule]) -> list[str]:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from conftest import (
     LINKS,
+    angular_momentum_ccw,
     de,
     e,
     jacobian,
@@ -20,6 +21,7 @@ from conftest import (
     link_masses,
     link_states,
     point_coefficients,
+    position,
     random_configuration,
     random_velocity,
     relative_angles,
@@ -365,3 +367,40 @@ def test_painleve_on_the_family_orbit(fns):
     assert 0.58 < mu_back < 0.65 and 0.6 < sigma_back < 0.85, (mu_back, sigma_back)
     assert all(mu == np.inf for mu, s in back if s <= 0.5)
     assert 0.9 < min(fwd) < 1.0, min(fwd)
+
+
+# ---------------------------------------------------------------- impact while sliding
+
+
+def test_sliding_impact_map(model):
+    """rabbit_sliding_impact_map: at dx_f = 0 it is rabbit_impact_map; with the old stance
+    foot sliding, the impulse is the change of linear momentum and the angular momentum
+    about the impact point is kept, with every pre-impact velocity dx_f faster (numpy)."""
+    from test_impact import post_impact_link_states, pre_impact_states
+
+    from rabbit.model import ImpactResult
+
+    p = model.params
+    m = link_masses(p)
+    f = model.library["rabbit_sliding_impact_map"]
+    rng = np.random.default_rng(200)
+    worst = 0.0
+    for q, dq in pre_impact_states(model):
+        plain = model.impact_map(q, dq)
+        at_rest = f(q, dq, np.zeros(1))
+        for a, b in zip(at_rest, (plain.q_plus, plain.dq_plus, plain.impulse,
+                                  plain.liftoff_velocity)):  # fmt: skip
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+        dxf = rng.uniform(-0.5, 0.5)
+        result = ImpactResult(*f(q, dq, np.array([dxf])))
+        r, v_minus = link_states(p, q, dq, base_velocity=(dxf, 0.0))
+        r_plus, v_plus, dq_post = post_impact_link_states(model, q, result)
+        scale = max(1.0, np.abs(m @ v_minus).max())
+        worst = max(worst, np.abs(result.impulse - m @ (v_plus - v_minus)).max() / scale)
+        p_sw = position(p, "foot_sw", q)
+        H_minus = angular_momentum_ccw(p, r, v_minus, dq, about=p_sw)
+        H_plus = angular_momentum_ccw(p, r_plus, v_plus, dq_post, about=p_sw)
+        worst = max(worst, abs(H_plus - H_minus) / max(1.0, abs(H_minus)))
+        # the sliding foot's velocity changes the result (linearly in dx_f)
+        assert np.abs(result.dq_plus - plain.dq_plus).max() > 1e-3 * abs(dxf)
+    assert worst <= 1e-12, worst

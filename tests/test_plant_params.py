@@ -31,8 +31,9 @@ FUNCTIONS = (
     "kinematics",
     "impact_map",
     "sliding_dynamics",
+    "sliding_impact_map",
 )
-OWN_TOL = {"impact_map": 1e-11}
+OWN_TOL = {"impact_map": 1e-11, "sliding_impact_map": 1e-11}
 """Relative agreement with the plain functions at the model's own params: 1e-12, but the
 impact map's 9x9 symbolic QR solve, whose constants the plain function folds at codegen
 time and the parametric one computes at run time, differs by up to about 2.5e-12 (the
@@ -56,6 +57,7 @@ def _inputs(name: str, rng) -> list[np.ndarray]:
             5 * rng.standard_normal(4),
             rng.uniform(-1.0, 1.0, 1),
         ],
+        "sliding_impact_map": [q, dq, rng.uniform(-0.5, 0.5, 1)],
     }[name]
 
 
