@@ -7,6 +7,7 @@ operation count, and documented (array layouts, units) in the header.
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -181,7 +182,8 @@ def _silence_unused(body: str) -> str:
 def _declaration(e: Emitted) -> list[str]:
     upper = e.name.upper()
     sizes = e.work_sizes()
-    doc = [f"/* {e.name}: {e.doc}", " *"]
+    lines = textwrap.wrap(f"{e.name}: {e.doc}", 92, break_on_hyphens=False)
+    doc = ["/* " + lines[0], *(" * " + line for line in lines[1:]), " *"]
     doc.append(" * Inputs (arg[i], dense, column-major):")
     for i, p in enumerate(e.inputs):
         doc.append(f" *   arg[{i}] {p.name} [{p.rows}x{p.cols}]: {p.doc}")
