@@ -282,7 +282,7 @@ def _sources(modules: list[CModule]) -> list[str]:
     return [f"{mod.name}.c" for mod in modules]
 
 
-CORE_GLOB = "rabbit_walk*.c"
+CORE_GLOB = "rabbit_*.c"
 """The closed-loop core's sources in the core folder (hand-written, not generated: the build
 files find them by this pattern, so adding or editing a unit needs no regeneration)."""
 
@@ -368,7 +368,7 @@ def _cmakelists(modules: list[CModule], p: ModelParams, codegen_hash: str) -> st
             "",
             "# The hand-written closed-loop core (found by pattern: no regeneration needed).",
             'set(RABBIT_CORE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../core" CACHE PATH',
-            '  "folder of the closed-loop core (rabbit_walk*.c, rabbit_walk*.h)")',
+            '  "folder of the closed-loop core (rabbit_*.c, rabbit_*.h)")',
             f'file(GLOB RABBIT_CORE_SOURCES CONFIGURE_DEPENDS "${{RABBIT_CORE_DIR}}/{CORE_GLOB}")',
             "if(NOT RABBIT_CORE_SOURCES)",
             '  message(FATAL_ERROR "no closed-loop core in ${RABBIT_CORE_DIR}: set it")',

@@ -52,7 +52,7 @@ def find_compiler() -> str | None:
     return None
 
 
-CORE_GLOB = "rabbit_walk*"
+CORE_GLOB = "rabbit_*"
 """The closed-loop core's files in the core folder (.c units, .h headers)."""
 
 

@@ -112,7 +112,7 @@ def test_library_and_examples_build_warning_free(build):
 @pytest.mark.skipif(shutil.which("nm") is None, reason="nm (binutils) is not installed")
 def test_library_has_no_globals_and_only_prefixed_exports(build):
     objects = sorted((build.generated / "build").glob("*.o"))
-    core_units = sorted((REPO_ROOT / "core").glob("rabbit_walk*.c"))
+    core_units = sorted((REPO_ROOT / "core").glob("rabbit_*.c"))
     assert len(objects) == 4 + len(core_units)  # model, gait, control, plant kernels + the core
     proc = _run(["nm", *map(str, objects)], check=True)
     mutable = [line for line in proc.stdout.splitlines() if re.search(r" [bBdDcC] ", line)]

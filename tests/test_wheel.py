@@ -56,8 +56,8 @@ def test_the_wheel_ships_generated_code_and_runs_without_regenerating(installed,
     for name in ("manifest.json", "rabbit.h", "rabbit_gait.c", "Makefile", "CMakeLists.txt"):
         assert (gen / name).is_file(), name
     core = installed / "rabbit_core"  # the closed-loop core: one copy, beside the kernels
-    repo_core = sorted(p.name for p in (REPO_ROOT / "core").glob("rabbit_walk*.[ch]"))
-    assert repo_core and sorted(p.name for p in core.glob("rabbit_walk*.[ch]")) == repo_core
+    repo_core = sorted(p.name for p in (REPO_ROOT / "core").glob("rabbit_*.[ch]"))
+    assert repo_core and sorted(p.name for p in core.glob("rabbit_*.[ch]")) == repo_core
     assert not list(gen.glob("rabbit_walk*"))
     assert not (installed / "rabbit_codegen" / "core").exists()
     assert (installed / "rabbit" / "_fastcall.c").is_file()  # the forward-dynamics extension
