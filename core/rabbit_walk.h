@@ -130,6 +130,13 @@ typedef struct {
   double scuff_depth;         /* fall: swing foot this far below the ground [m] */
   double friction;            /* Coulomb mu of the ground; <= 0: the cone is not checked */
   int contact_strict;         /* 1: a cone violation is a fall "slip"; 0: counted only */
+  /* Contact-constrained torques (rabbit_torque_filter.h): each tick the low level's torque
+   * is replaced by the closest one with |u_i| <= torque_limit, stance F_n >= filter_normal_min
+   * and |F_t| <= friction_margin * friction * F_n (the controller's model at the measured
+   * state); when it acts, the integrated u restarts from the applied torque (anti-windup). */
+  int torque_filter;          /* 1: on; 0: off (the plant clips u, the integrator winds up) */
+  double filter_normal_min;   /* the filter's normal-force margin [N] (not the fall's) */
+  double friction_margin;     /* mu_c = friction_margin * friction (<= 0 or no friction: no cone) */
   int record;                 /* 1: one sample per tick into out->samples; 0: steps only */
   /* ---- knobs */
   rabbit_walk_knob_map knob_map;
@@ -217,11 +224,12 @@ typedef struct {
   double index, t_start, t_impact;
   double step_length;          /* swing-foot x at impact [m] */
   double step_time, average_speed; /* [s], [m/s] */
-  double peak_abs_u, peak_abs_torque; /* controller's u and the applied torque [N m] */
+  double peak_abs_u, peak_abs_u_cmd; /* the applied torque and the commanded one [N m] */
   double min_normal_force, max_friction_ratio, min_foot_y;
   double impulse[2], impulse_friction_ratio, liftoff_vy;
   double complete;             /* 1: the step began at an impact */
   double slip_ticks, impact_slip;
+  double filter_ticks;         /* ticks where a contact constraint of the filter acted */
   /* the high level when the step closed (NaN with an external high level) */
   double v_desired, v_recommended, pace, torso, step_length_c, psi, alpha1, alpha2;
   double saturated, out_of_range, disturbed;
@@ -264,8 +272,9 @@ typedef struct {
 /* Generated functions whose calls a walker counts (rabbit_walk_calls; names:
  * rabbit_walk_call_name): step, u_io, monitor, hzd, speed, margins, speed_char,
  * characterize, family, family_beta, impact_map, model (the other model functions:
- * the plant's dynamics, contact force, swing foot and hip, the start's mass matrix). */
-#define RABBIT_WALK_N_CALLS 12
+ * the plant's dynamics, contact force, swing foot and hip, the start's mass matrix),
+ * low_level (the torque filter's stance reaction, the disturbance observer's momentum). */
+#define RABBIT_WALK_N_CALLS 13
 
 /* The generated functions a walker calls, one slot each (rabbit_walk_model.fn). */
 enum {
@@ -287,6 +296,7 @@ enum {
   RABBIT_WALK_FN_SWING_FOOT,       /* the plant's swing foot */
   RABBIT_WALK_FN_KINEMATICS,       /* the plant's points (hip) */
   RABBIT_WALK_FN_MASS_MATRIX,      /* rabbit_mass_matrix (the start on the orbit) */
+  RABBIT_WALK_FN_REACTION_AFFINE,  /* rabbit_stance_reaction_affine (the torque filter) */
   RABBIT_WALK_N_FN
 };
 

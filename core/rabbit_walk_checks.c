@@ -4,11 +4,12 @@
 
 void rabbit_wi_stats_reset(rabbit_walk_stats* s) {
   s->peak_abs_u = 0.0;
-  s->peak_abs_torque = 0.0;
+  s->peak_abs_u_cmd = 0.0;
   s->min_normal_force = INFINITY;
   s->max_friction_ratio = 0.0;
   s->min_foot_y = INFINITY;
   s->slip_ticks = 0;
+  s->filter_ticks = 0;
 }
 
 void rabbit_wi_stats_add(rabbit_walk* w, const double* u, const rabbit_walk_monitor* m) {
@@ -21,8 +22,8 @@ void rabbit_wi_stats_add(rabbit_walk* w, const double* u, const rabbit_walk_moni
     peak = fmax(peak, fabs(u[i]));
     peak_applied = fmax(peak_applied, fabs(applied[i]));
   }
-  s->peak_abs_u = fmax(s->peak_abs_u, peak);
-  s->peak_abs_torque = fmax(s->peak_abs_torque, peak_applied);
+  s->peak_abs_u_cmd = fmax(s->peak_abs_u_cmd, peak);
+  s->peak_abs_u = fmax(s->peak_abs_u, peak_applied);
   s->min_foot_y = fmin(s->min_foot_y, m->foot_p[1]);
   s->min_normal_force = fmin(s->min_normal_force, fy);
   ratio = fy > 0.0 ? fabs(fx) / fy : INFINITY;

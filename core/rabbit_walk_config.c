@@ -25,6 +25,9 @@ static void default_low_level(rabbit_walk_config* cfg) {
   cfg->scuff_depth = 0.01;
   cfg->friction = 0.7;
   cfg->contact_strict = 1;
+  cfg->torque_filter = 0;
+  cfg->filter_normal_min = 20.0;
+  cfg->friction_margin = 0.9;
   cfg->record = 1;
   cfg->knob_map = RABBIT_WALK_KNOBS_FAMILY;
   cfg->active[0] = 1;
@@ -118,6 +121,11 @@ int rabbit_wi_check_config(rabbit_walk* w) {
   if (g->feedback != RABBIT_WALK_FEEDBACK_MODEL && g->feedback != RABBIT_WALK_FEEDBACK_MEASURED)
     FAIL("feedback must be 0 (model) or 1 (measured)");
   if (!(g->update_period > 0.0)) FAIL("update_period must be > 0");
+  if (g->torque_filter != 0 && g->torque_filter != 1) FAIL("torque_filter must be 0 or 1");
+  if (!(g->filter_normal_min >= 0.0 && isfinite(g->filter_normal_min)))
+    FAIL("filter_normal_min must be >= 0");
+  if (!(g->friction_margin > 0.0 && g->friction_margin <= 1.0))
+    FAIL("friction_margin must be in (0, 1]");
   if (g->high_level == RABBIT_WALK_HL_INTERNAL && !(g->speed_min <= g->speed_max))
     FAIL("speed_min must be <= speed_max");
   return 0;
@@ -174,7 +182,8 @@ typedef struct {
 static const walk_field config_fields[] = {
     CI(M), CD(dt), CI(substeps), CD(eps), CD(gains), CI(reinit_u), CD(event_tol),
     CD(torque_limit), CD(hip_min), CD(theta_dot_min), CD(normal_force_min),
-    CD(max_step_time), CD(scuff_depth), CD(friction), CI(contact_strict), CI(record),
+    CD(max_step_time), CD(scuff_depth), CD(friction), CI(contact_strict), CI(torque_filter),
+    CD(filter_normal_min), CD(friction_margin), CI(record),
     CI(knob_map), CI(active), CD(k0), CD(knob_scales), CD(torso_bounds), CD(step_bounds),
     CD(limits), CI(failure_bits), CI(valid_knob), CD(valid_range), CD(beta_nom),
     CI(family_n_chart), CI(family_n_segments), CD(family_knees), CD(family_breaks),
@@ -198,9 +207,10 @@ static const walk_field sample_fields[] = {
 #define RD(f) D_(rabbit_walk_step, f)
 static const walk_field step_fields[] = {
     RD(index), RD(t_start), RD(t_impact), RD(step_length), RD(step_time),
-    RD(average_speed), RD(peak_abs_u), RD(peak_abs_torque), RD(min_normal_force),
+    RD(average_speed), RD(peak_abs_u), RD(peak_abs_u_cmd), RD(min_normal_force),
     RD(max_friction_ratio), RD(min_foot_y), RD(impulse), RD(impulse_friction_ratio),
-    RD(liftoff_vy), RD(complete), RD(slip_ticks), RD(impact_slip), RD(v_desired),
+    RD(liftoff_vy), RD(complete), RD(slip_ticks), RD(impact_slip), RD(filter_ticks),
+    RD(v_desired),
     RD(v_recommended), RD(pace), RD(torso), RD(step_length_c), RD(psi), RD(alpha1),
     RD(alpha2), RD(saturated), RD(out_of_range), RD(disturbed),
 };

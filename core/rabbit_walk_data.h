@@ -16,8 +16,8 @@ typedef struct {
 } rabbit_walk_monitor;
 
 typedef struct {
-  double peak_abs_u, peak_abs_torque, min_normal_force, max_friction_ratio, min_foot_y;
-  long slip_ticks;
+  double peak_abs_u, peak_abs_u_cmd, min_normal_force, max_friction_ratio, min_foot_y;
+  long slip_ticks, filter_ticks;
 } rabbit_walk_stats;
 
 /* What a walker knows before it moves (as MuJoCo's mjModel): the validated configuration

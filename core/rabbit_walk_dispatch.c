@@ -61,6 +61,7 @@ static void bind_plant(rabbit_walk_model* m) {
   m->fn[RABBIT_WALK_FN_SWING_FOOT] = rabbit_swing_foot;
   m->fn[RABBIT_WALK_FN_KINEMATICS] = rabbit_kinematics;
   m->fn[RABBIT_WALK_FN_MASS_MATRIX] = rabbit_mass_matrix;
+  m->fn[RABBIT_WALK_FN_REACTION_AFFINE] = rabbit_stance_reaction_affine; /* the controller's */
 }
 
 int rabbit_wi_bind(rabbit_walk_model* m, int M) {
@@ -111,12 +112,13 @@ static const int counter_of[RABBIT_WALK_N_FN] = {
     11, /* SWING_FOOT */
     11, /* KINEMATICS */
     11, /* MASS_MATRIX */
+    12, /* REACTION_AFFINE */
 };
 
 /* Arrays, not pointers: the table stays read-only data (no relocations). */
 static const char call_names[RABBIT_WALK_N_CALLS][16] = {
     "step",  "u_io",         "monitor", "hzd",         "speed",      "margins",
-    "speed_char", "characterize", "family", "family_beta", "impact_map", "model",
+    "speed_char", "characterize", "family", "family_beta", "impact_map", "model",      "low_level",
 };
 
 int rabbit_wi_call(rabbit_walk* w, int fn) {

@@ -13,6 +13,8 @@
  *   rabbit_walk_loop.c       the loop: rabbit_walk_run, _control, _touchdown, the step
  *                            record, samples
  *   rabbit_walk_start.c      start and state: init, the orbit start, set_state, getters
+ *   rabbit_walk_robust.c     the low level's robustness: contact-constrained torques
+ *                            (rabbit_torque_filter.h) with anti-windup
  *   rabbit_walk_config.c     configuration: defaults, validation, field tables, names
  *   rabbit_walk_scenario.c   the scenario driver (public API only): demand schedule and
  *                            disturbance pulses through the live inputs
@@ -119,6 +121,14 @@ int rabbit_wi_close_step(rabbit_walk* w, double t_imp, rabbit_walk_step* r);
 
 /* ---- rabbit_walk_loop.c */
 void rabbit_wi_fill_sample(const rabbit_walk* w, rabbit_walk_sample* s);
+
+/* ---- rabbit_walk_robust.c */
+/* With cfg.torque_filter, the torque u = x[10:14] the low level applies from state x on:
+ * filtered (the closest to it with the torque limit and the stance contact's margins held,
+ * on the controller's model) and written back into x[10:14] when the filter or the limit
+ * acted (*changed = 1: anti-windup, the integrator restarts from the applied torque). The
+ * step's peaks (applied, commanded) and active ticks are counted. Off: nothing (0). */
+int rabbit_wi_filter_torque(rabbit_walk* w, double* x, int* changed);
 
 /* ---- rabbit_walk_config.c */
 int rabbit_wi_check_config(rabbit_walk* w);

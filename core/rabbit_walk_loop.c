@@ -72,12 +72,13 @@ static void plant_record(const rabbit_walk* w, double t_imp, double length,
   r->step_time = t_imp - d->t_step_start;
   r->average_speed = r->step_time > 0 ? length / r->step_time : NAN;
   r->peak_abs_u = d->stats.peak_abs_u;
-  r->peak_abs_torque = d->stats.peak_abs_torque;
+  r->peak_abs_u_cmd = d->stats.peak_abs_u_cmd;
   r->min_normal_force = d->stats.min_normal_force;
   r->max_friction_ratio = d->stats.max_friction_ratio;
   r->min_foot_y = d->stats.min_foot_y;
   r->complete = d->complete;
   r->slip_ticks = (double)d->stats.slip_ticks;
+  r->filter_ticks = (double)d->stats.filter_ticks;
 }
 
 /* Close the step at t_imp (the high level's part of r) and begin the next one. */
@@ -186,6 +187,14 @@ static int tick(rabbit_walk* w, double h, long n_steps, int* stop, int* closed,
 
 /* ---- rabbit_walk_run */
 
+/* The torque filter at the tick start (the monitor again when it changed u). */
+static int filter_now(rabbit_walk* w) {
+  rabbit_walk_data* d = &w->data;
+  int rc, changed;
+  if ((rc = rabbit_wi_filter_torque(w, d->x, &changed)) != 0 || !changed) return rc;
+  return rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon);
+}
+
 /* Before a tick: room in out, and the high level (internal) or the caller's (external).
  * Returns 0 to go on, or what rabbit_walk_run returns. */
 static int before_tick(rabbit_walk* w, rabbit_walk_output* out) {
@@ -213,6 +222,7 @@ int rabbit_walk_run(rabbit_walk* w, long n_steps, double t_end, rabbit_walk_outp
       return d->fall_cause != 0 ? RABBIT_WALK_FELL : RABBIT_WALK_DONE;
     }
     if ((rc = before_tick(w, out)) != 0) return rc;
+    if ((rc = filter_now(w)) != 0) return rc;
     emit_sample(w, out);
     t_next = fmin(d->t0 + (double)(d->k + 1) * w->model.cfg.dt, t_end);
     if ((rc = tick(w, t_next - d->t, n_steps, &stop, &closed, &rec)) != 0) return rc;
@@ -237,13 +247,14 @@ int rabbit_walk_control(rabbit_walk* w, const double* x_measured, double* u_now,
                         double* u_next, double* tau_dist, rabbit_walk_output* out) {
   rabbit_walk_data* d = &w->data;
   double x_pred[RABBIT_NX], beta_next[RABBIT_WALK_NB_MAX];
-  int rc;
+  int rc, changed;
   if (w->model.cfg.high_level != RABBIT_WALK_HL_INTERNAL)
     return rabbit_wi_config_error(w, "rabbit_walk_control needs the internal high level");
   if (d->fall_cause != 0) return RABBIT_WALK_FELL;
   if (w->model.cfg.record && (!out || !out->samples || out->n_samples >= out->samples_cap))
     return RABBIT_WALK_FULL;
   memcpy(d->x, x_measured, 10 * sizeof(double));
+  if ((rc = rabbit_wi_filter_torque(w, d->x, &changed)) != 0) return rc;
   if ((rc = rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon)) != 0) return rc;
   rabbit_wi_stats_add(w, d->x + 10, &d->mon);
   if (rabbit_wi_check_fall(w, 0)) return RABBIT_WALK_FELL;

@@ -80,6 +80,8 @@ def collect(sc: Scenario, g, knobs, run: WalkOutput, reachable: dict, wall: floa
                 "saturated": int(r["saturated"] == 1.0),
                 "disturbed": int(r["disturbed"] == 1.0),
                 "peak_abs_u": float(r["peak_abs_u"]),
+                "peak_abs_u_cmd": float(r["peak_abs_u_cmd"]),
+                "filter_ticks": int(r["filter_ticks"]),
                 "min_normal_force": float(r["min_normal_force"]),
                 "max_friction_ratio": float(r["max_friction_ratio"]),
                 "slip_ticks": int(r["slip_ticks"]),

@@ -53,6 +53,9 @@ def hybrid_options(sc: Scenario) -> HybridOptions:
         substeps=ll.substeps,
         eps=ll.eps,
         reinit_u_at_impact=ll.reinit_u_at_impact,
+        torque_filter=ll.torque_filter,
+        filter_normal_min=ll.normal_force_min,
+        friction_margin=ll.friction_margin,
         gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
         torque_limit=sc.plant.saturation,
         friction=sc.plant.friction,
@@ -77,6 +80,9 @@ def low_level(cfg: Config, M: int, o: HybridOptions) -> Config:
     cfg["scuff_depth"] = o.scuff_depth
     cfg["friction"] = o.friction if o.friction is not None else 0.0
     cfg["contact_strict"] = 1 if o.contact == "strict" else 0
+    cfg["torque_filter"] = 1 if o.torque_filter else 0
+    cfg["filter_normal_min"] = o.filter_normal_min
+    cfg["friction_margin"] = o.friction_margin
     cfg["record"] = 1 if o.record_trajectory else 0
     return cfg
 

@@ -245,13 +245,13 @@ def test_torque_limit_clips_the_plant_torque(lib, beta, orbit, unchecked):
     limit = 0.93 * orbit["torque"]  # the reference gait still walks with it
     sim, res = walk(lib, beta, torque_limit=limit)
     assert res.fall is None, res.fall
-    assert max(s.peak_abs_u for s in res.steps) > limit  # the controller asked for more
+    assert max(s.peak_abs_u_cmd for s in res.steps) > limit  # the controller asked for more
     for s in res.steps:
-        assert s.peak_abs_torque <= limit + 1e-12
-    assert max(s.peak_abs_torque for s in res.steps) == pytest.approx(limit)
+        assert s.peak_abs_u <= limit + 1e-12 and s.peak_abs_torque == s.peak_abs_u
+    assert max(s.peak_abs_u for s in res.steps) == pytest.approx(limit)
     assert res.average_speeds()[0] != unchecked.average_speeds()[0]
     for s in unchecked.steps:  # without a limit the plant applies the controller's u
-        assert s.peak_abs_torque == s.peak_abs_u
+        assert s.peak_abs_u == s.peak_abs_u_cmd
 
     # the generated plant uses clip(u): its ddq and the monitor's stance reaction at a
     # state whose u exceeds the limit equal the unlimited plant's at the clipped u
@@ -268,6 +268,41 @@ def test_torque_limit_clips_the_plant_torque(lib, beta, orbit, unchecked):
     np.testing.assert_allclose(
         sim.monitor(x, beta).grf, free.monitor(x_clip, beta).grf, rtol=1e-12, atol=1e-9
     )
+
+
+# ---------------------------------------------------------------------- (e) torque filter
+
+
+@requires_gcc
+def test_the_torque_filter_holds_the_limit_without_windup(lib, beta, orbit):
+    """Anti-windup: with the filter, the integrated u restarts from the applied torque
+    whenever the limit acted, so no tick starts from a u past the limit."""
+    limit = 0.93 * orbit["torque"]
+    _, plain = walk(lib, beta, torque_limit=limit)
+    _, res = walk(lib, beta, torque_limit=limit, torque_filter=True)
+    assert res.fall is None, res.fall
+    assert np.abs(plain.trajectory.u).max() > limit  # without it the integrator winds up
+    assert np.abs(res.trajectory.u[:-1]).max() <= limit + 1e-9  # the last: the stop at an impact
+    for s in res.steps:
+        assert s.peak_abs_u <= limit + 1e-9 and s.peak_abs_u_cmd > limit
+        assert s.filter_ticks == 0  # only the limit acted (no contact constraint)
+
+
+@requires_gcc
+def test_the_torque_filter_starts_every_tick_inside_the_cone(lib, beta, orbit, unchecked):
+    """The orbit needs a friction ratio of orbit["stance"]. With mu 5 % below it and the
+    filter on, every tick starts from a torque whose stance reaction (the sample's, after the
+    filter) is inside the filter's cone friction_margin * mu with F_n >= normal_force_min;
+    the filter acted in a counted number of ticks (the gait itself needs more friction, so
+    the walk may still fail: that is the judge's call, not the filter's)."""
+    mu, margin = 0.95 * orbit["stance"], 0.9
+    sim, res = walk(lib, beta, friction=mu, contact="report", torque_filter=True)
+    _, off = walk(lib, beta, friction=mu, contact="report")
+    assert sum(s.slip_ticks for s in off.steps) > 0 and all(s.filter_ticks == 0 for s in off.steps)
+    assert sum(s.filter_ticks for s in res.steps) > 0
+    grf = np.array([sim.monitor(x, beta).grf for x in res.trajectory.x[:-1]])  # the last: the end
+    assert (grf[:, 1] >= 20.0 - 1e-6).all()
+    assert (np.abs(grf[:, 0]) <= margin * mu * grf[:, 1] + 1e-6).all()
 
 
 # ---------------------------------------------------------------------- results

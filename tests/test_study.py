@@ -93,7 +93,7 @@ def test_push_trial_is_pure_and_matches_simulate(built):
     s = simulate(sc, steps=p.steps, progress=False, figures=False)
     assert s["fell"] == (not a["survived"])
     assert s["steps_completed"] == a["steps_completed"]
-    assert s["peak_abs_u"] == a["peak_abs_u"]
+    assert s["peak_abs_u_cmd"] == a["peak_abs_u"]  # the study's is the controller's u
     assert s["max_friction_ratio"] == a["max_friction_ratio"]
     if a["survived"]:
         tail = s["segments"][-1]

@@ -56,7 +56,15 @@ STEPS: dict[str, Column] = {
     "psi": Column("-", "critic's performance index at the step's end", required=True),
     "alpha1": Column("1/s", "gain alpha1 of the adaptive law at the step's end", required=True),
     "alpha2": Column("1/s", "gain alpha2 of the adaptive law at the step's end", required=True),
-    "peak_abs_u": Column("N m", "largest |u| over the step's joints and ticks"),
+    "peak_abs_u": Column(
+        "N m", "largest applied |u| over the step's joints and ticks (<= the torque limit)"
+    ),
+    "peak_abs_u_cmd": Column(
+        "N m", "largest commanded |u| (the low level's, before the limit and the torque filter)"
+    ),
+    "filter_ticks": Column(
+        "-", "ticks where a contact constraint of the torque filter acted", integer=True
+    ),
     "min_normal_force": Column("N", "smallest normal ground reaction of the stance foot"),
     "max_friction_ratio": Column("-", "largest |F_x| / F_y of the stance foot"),
     "saturated": Column(

@@ -74,6 +74,15 @@ def sine_lag(desired: np.ndarray, actual: np.ndarray, max_lag: int = 15) -> floa
     return float(k)
 
 
+def _peak(rows: list[dict], key: str, traj: dict) -> float:
+    """The largest of the step rows' `key` (the applied peak torque, over the completed
+    steps); rows written before the column existed: the trajectory's largest |u|. The
+    commanded peak (`peak_abs_u_cmd`) is the trajectory's largest |u|, the whole run."""
+    if rows and all(key in r for r in rows):
+        return float(max(r[key] for r in rows))
+    return float(np.abs(traj["u"]).max()) if len(traj.get("u", [])) else math.nan
+
+
 def summarize(res: RunResults) -> dict:
     rows = res.steps
     va = np.array([r["v_actual"] for r in rows])
@@ -121,7 +130,9 @@ def summarize(res: RunResults) -> dict:
         "fall": res.fall,
         "reachable": res.reachable,
         "segments": segments,
-        "peak_abs_u": float(np.abs(traj["u"]).max()) if len(traj.get("u", [])) else math.nan,
+        "peak_abs_u": _peak(rows, "peak_abs_u", traj),
+        "peak_abs_u_cmd": float(np.abs(traj["u"]).max()) if len(traj.get("u", [])) else math.nan,
+        "filter_ticks": int(sum(r.get("filter_ticks", 0) for r in rows)),
         "min_normal_force": min((r["min_normal_force"] for r in rows), default=math.nan),
         "max_friction_ratio": max((r["max_friction_ratio"] for r in rows), default=math.nan),
         "saturated_steps": int(sat.sum()),

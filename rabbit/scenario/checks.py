@@ -21,6 +21,7 @@ from .tables import (
 )
 
 _NONNEGATIVE = (
+    "normal_force_min",
     "error_floor",
     "rate_band",
     "demand_filter",
@@ -121,6 +122,13 @@ def _check_table(path, name, obj) -> None:
                 )
     if isinstance(obj, LowLevel) and obj.substeps > 16:
         raise _err(path, "low_level.substeps", f"must be <= 16, got {obj.substeps}")
+    if isinstance(obj, LowLevel) and not 0 < obj.friction_margin <= 1:
+        raise _err(
+            path,
+            "low_level.friction_margin",
+            f"must be in (0, 1] (the filter's cone is friction_margin * mu), "
+            f"got {obj.friction_margin:g}",
+        )
     if isinstance(obj, Plant):
         if obj.engine not in PLANT_ENGINES:
             allowed = ", ".join(repr(e) for e in PLANT_ENGINES)

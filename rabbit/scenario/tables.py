@@ -134,12 +134,22 @@ class Critic:
 
 @dataclass(frozen=True)
 class LowLevel:
-    """FLBS and integrator options (rabbit.hybrid.HybridOptions); gains from paper Table 1."""
+    """FLBS and integrator options (rabbit.hybrid.HybridOptions); gains from paper Table 1.
+
+    torque_filter: contact-constrained torques (docs/control.md): each tick the applied torque
+    is the one closest to the low level's with |u_i| <= the plant's torque_limit, stance normal
+    force >= normal_force_min [N] and |F_t| <= friction_margin * friction * F_n (on the
+    controller's model at the measured state), and the integrated u restarts from it when the
+    filter or the limit acted (anti-windup). Off: the plant clips u and the integrator winds up.
+    """
 
     dt: float = 1e-3
     substeps: int = 1
     eps: float = DEFAULT_EPS
     reinit_u_at_impact: bool = True
+    torque_filter: bool = False
+    normal_force_min: float = 20.0
+    friction_margin: float = 0.9
     k: tuple[float, ...] = PAPER_GAINS[0]
     lambda1: tuple[float, ...] = PAPER_GAINS[1]
     lambda2: tuple[float, ...] = PAPER_GAINS[2]

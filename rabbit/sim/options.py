@@ -67,7 +67,9 @@ class HybridOptions:
     record_trajectory: keep the samples at the control rate;
     friction: Coulomb coefficient mu of the ground (None: the friction cone is not checked);
     contact: "strict" (a cone violation is a Fall with cause "slip") or "report" (counted in
-    StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on).
+    StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on);
+    torque_filter: contact-constrained torques with anti-windup (rabbit.scenario.LowLevel),
+    with the margins filter_normal_min [N] and friction_margin (cone friction_margin * mu).
     """
 
     dt: float = 1e-3
@@ -86,6 +88,9 @@ class HybridOptions:
     raise_on_fall: bool = False
     friction: float | None = None
     contact: str = "strict"
+    torque_filter: bool = False
+    filter_normal_min: float = 20.0
+    friction_margin: float = 0.9
 
     def __post_init__(self) -> None:
         if not (self.dt > 0 and math.isfinite(self.dt)):
@@ -99,6 +104,14 @@ class HybridOptions:
             raise ValueError(f"HybridOptions.event_tol must be > 0, got {self.event_tol}")
         if self.friction is not None and not (self.friction > 0 and math.isfinite(self.friction)):
             raise ValueError(f"HybridOptions.friction must be > 0 or None, got {self.friction}")
+        if not (self.filter_normal_min >= 0 and math.isfinite(self.filter_normal_min)):
+            raise ValueError(
+                f"HybridOptions.filter_normal_min must be >= 0, got {self.filter_normal_min}"
+            )
+        if not 0 < self.friction_margin <= 1:
+            raise ValueError(
+                f"HybridOptions.friction_margin must be in (0, 1], got {self.friction_margin}"
+            )
         if self.contact not in CONTACT_MODES:
             raise ValueError(
                 f"HybridOptions.contact must be one of {', '.join(CONTACT_MODES)}, "

@@ -15,8 +15,9 @@ from ..walk import FALL_NAMES, WalkOutput
 class StepRecord:
     """One single-support phase. step_length = swing-foot x at impact; speed = length / time.
 
-    peak_abs_u [N m] (the controller's u), peak_abs_torque [N m] (the torque the plant
-    applied: u clipped to +-torque_limit, = peak_abs_u without a limit), min_normal_force [N],
+    peak_abs_u [N m] (the torque the plant applied: u clipped to +-torque_limit, or the torque
+    filter's output; peak_abs_torque is the same, its older name), peak_abs_u_cmd [N m] (the
+    low level's commanded u before the limit and the filter), min_normal_force [N],
     max_friction_ratio |F_x / F_y| and min_foot_y (lowest swing-foot height [m]: ~0 from the
     end points, < 0 where the foot went into the ground) are taken over the control-rate
     samples of the step and the states just after and before its impacts.
@@ -44,7 +45,13 @@ class StepRecord:
     complete: bool
     slip_ticks: int = 0
     impact_slip: bool = False
-    peak_abs_torque: float = math.nan
+    peak_abs_u_cmd: float = math.nan
+    filter_ticks: int = 0
+
+    @property
+    def peak_abs_torque(self) -> float:
+        """The applied torque's peak (= peak_abs_u; the name of older versions)."""
+        return self.peak_abs_u
 
 
 @dataclass(frozen=True)
@@ -154,7 +161,8 @@ def result_of(out: WalkOutput, st: dict, recorded: bool) -> HybridResult:
             complete=bool(r["complete"]),
             slip_ticks=int(r["slip_ticks"]),
             impact_slip=bool(r["impact_slip"]),
-            peak_abs_torque=float(r["peak_abs_torque"]),
+            peak_abs_u_cmd=float(r["peak_abs_u_cmd"]),
+            filter_ticks=int(r["filter_ticks"]),
         )
         for r in out.steps
     ]
