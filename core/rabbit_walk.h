@@ -137,6 +137,10 @@ typedef struct {
   int torque_filter;          /* 1: on; 0: off (the plant clips u, the integrator winds up) */
   double filter_normal_min;   /* the filter's normal-force margin [N] (not the fall's) */
   double friction_margin;     /* mu_c = friction_margin * friction (<= 0 or no friction: no cone) */
+  /* The generalized-momentum observer (rabbit_walk_robust.c): r = K_O (p - p0 - int (B u +
+   * n + r) dt) estimates B tau_dist; its joint torque dhat = B^+ r is taken off the low
+   * level's u before the filter (applied = filter(u - dhat)). Reset at each impact. */
+  double observer_gain;       /* K_O [1/s]; 0: off; K_O dt <= 1 */
   int record;                 /* 1: one sample per tick into out->samples; 0: steps only */
   /* ---- knobs */
   rabbit_walk_knob_map knob_map;
@@ -217,6 +221,7 @@ typedef struct {
   double v_desired;            /* the live demand (rabbit_walk_set_demand) [m/s] */
   double tau[RABBIT_NU];       /* disturbance over the tick [N m] */
   double y_norm;               /* e_psi = ||(y, dy)|| */
+  double dhat[RABBIT_NU];      /* the observer's estimate of tau over [t, t + dt) [N m] */
 } rabbit_walk_sample;
 
 /* One single-support phase, closed at its impact. */
@@ -297,6 +302,7 @@ enum {
   RABBIT_WALK_FN_KINEMATICS,       /* the plant's points (hip) */
   RABBIT_WALK_FN_MASS_MATRIX,      /* rabbit_mass_matrix (the start on the orbit) */
   RABBIT_WALK_FN_REACTION_AFFINE,  /* rabbit_stance_reaction_affine (the torque filter) */
+  RABBIT_WALK_FN_MOMENTUM_RATE,    /* rabbit_momentum_rate_free (the observer) */
   RABBIT_WALK_N_FN
 };
 

@@ -17,9 +17,10 @@ void rabbit_wi_stats_add(rabbit_walk* w, const double* u, const rabbit_walk_moni
   double peak = 0.0, peak_applied = 0.0, applied[RABBIT_NU], ratio;
   const double fx = m->grf[0], fy = m->grf[1];
   int i;
-  rabbit_wi_applied_torque(&w->model, u, applied);
-  for (i = 0; i < RABBIT_NU; ++i) {
-    peak = fmax(peak, fabs(u[i]));
+  const rabbit_walk_data* d = &w->data;
+  rabbit_wi_plant_torque(w, u, applied);
+  for (i = 0; i < RABBIT_NU; ++i) { /* commanded u - dhat; applied clip(clip(u) + the hold) */
+    peak = fmax(peak, fabs(u[i] - d->dhat[i]));
     peak_applied = fmax(peak_applied, fabs(applied[i]));
   }
   s->peak_abs_u_cmd = fmax(s->peak_abs_u_cmd, peak);

@@ -28,6 +28,7 @@ static void default_low_level(rabbit_walk_config* cfg) {
   cfg->torque_filter = 0;
   cfg->filter_normal_min = 20.0;
   cfg->friction_margin = 0.9;
+  cfg->observer_gain = 0.0;
   cfg->record = 1;
   cfg->knob_map = RABBIT_WALK_KNOBS_FAMILY;
   cfg->active[0] = 1;
@@ -126,6 +127,8 @@ int rabbit_wi_check_config(rabbit_walk* w) {
     FAIL("filter_normal_min must be >= 0");
   if (!(g->friction_margin > 0.0 && g->friction_margin <= 1.0))
     FAIL("friction_margin must be in (0, 1]");
+  if (!(g->observer_gain >= 0.0 && g->observer_gain * g->dt <= 1.0))
+    FAIL("observer_gain must be >= 0 with observer_gain * dt <= 1");
   if (g->high_level == RABBIT_WALK_HL_INTERNAL && !(g->speed_min <= g->speed_max))
     FAIL("speed_min must be <= speed_max");
   return 0;
@@ -183,7 +186,7 @@ static const walk_field config_fields[] = {
     CI(M), CD(dt), CI(substeps), CD(eps), CD(gains), CI(reinit_u), CD(event_tol),
     CD(torque_limit), CD(hip_min), CD(theta_dot_min), CD(normal_force_min),
     CD(max_step_time), CD(scuff_depth), CD(friction), CI(contact_strict), CI(torque_filter),
-    CD(filter_normal_min), CD(friction_margin), CI(record),
+    CD(filter_normal_min), CD(friction_margin), CD(observer_gain), CI(record),
     CI(knob_map), CI(active), CD(k0), CD(knob_scales), CD(torso_bounds), CD(step_bounds),
     CD(limits), CI(failure_bits), CI(valid_knob), CD(valid_range), CD(beta_nom),
     CI(family_n_chart), CI(family_n_segments), CD(family_knees), CD(family_breaks),
@@ -201,7 +204,7 @@ static const walk_field sample_fields[] = {
     SD(t), SD(x), SD(step), SD(t_step_start), SD(impact), SD(y), SD(dy), SD(S_L), SD(V_L),
     SD(foot_p), SD(foot_v), SD(grf), SD(hip), SD(knobs), SD(pace), SD(torso),
     SD(step_length), SD(psi), SD(alpha), SD(v_reference), SD(bias), SD(integral),
-    SD(v_desired), SD(tau), SD(y_norm),
+    SD(v_desired), SD(tau), SD(y_norm), SD(dhat),
 };
 
 #define RD(f) D_(rabbit_walk_step, f)

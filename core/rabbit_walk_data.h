@@ -86,6 +86,13 @@ typedef struct {
   double step_demand;          /* the demand the step's record reports [m/s] */
   int disturbed;               /* tau is a disturbance (rabbit_walk_set_disturbance) */
   double log_psi, log_alpha[2], log_v_des, log_y_norm; /* this tick's controller values */
+  /* ---- robustness (rabbit_walk_robust.c): the observer, the applied torque */
+  double dhat[RABBIT_NU];      /* the observer's estimate of tau_dist [N m] (0: off) */
+  double obs_r[5], obs_I[5], obs_p0[5], obs_n[5], obs_Bu[5], obs_t;
+  int obs_ready;               /* 0: the observer (re)starts at the next tick */
+  double u_applied[RABBIT_NU]; /* the applied torque at the tick start [N m] */
+  double u_hold[RABBIT_NU];    /* applied - clip(u) at the tick start, held over the tick */
+  int holding;                 /* u_hold != 0 this tick */
 } rabbit_walk_data;
 
 /* One set of work arrays for every generated call (the calls are sequential). */

@@ -62,6 +62,7 @@ static void bind_plant(rabbit_walk_model* m) {
   m->fn[RABBIT_WALK_FN_KINEMATICS] = rabbit_kinematics;
   m->fn[RABBIT_WALK_FN_MASS_MATRIX] = rabbit_mass_matrix;
   m->fn[RABBIT_WALK_FN_REACTION_AFFINE] = rabbit_stance_reaction_affine; /* the controller's */
+  m->fn[RABBIT_WALK_FN_MOMENTUM_RATE] = rabbit_momentum_rate_free;
 }
 
 int rabbit_wi_bind(rabbit_walk_model* m, int M) {
@@ -113,6 +114,7 @@ static const int counter_of[RABBIT_WALK_N_FN] = {
     11, /* KINEMATICS */
     11, /* MASS_MATRIX */
     12, /* REACTION_AFFINE */
+    12, /* MOMENTUM_RATE */
 };
 
 /* Arrays, not pointers: the table stays read-only data (no relocations). */

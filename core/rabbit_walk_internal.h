@@ -13,8 +13,8 @@
  *   rabbit_walk_loop.c       the loop: rabbit_walk_run, _control, _touchdown, the step
  *                            record, samples
  *   rabbit_walk_start.c      start and state: init, the orbit start, set_state, getters
- *   rabbit_walk_robust.c     the low level's robustness: contact-constrained torques
- *                            (rabbit_torque_filter.h) with anti-windup
+ *   rabbit_walk_robust.c     the low level's robustness: the disturbance observer and the
+ *                            contact-constrained torques (rabbit_torque_filter.h)
  *   rabbit_walk_config.c     configuration: defaults, validation, field tables, names
  *   rabbit_walk_scenario.c   the scenario driver (public API only): demand schedule and
  *                            disturbance pulses through the live inputs
@@ -57,6 +57,11 @@ void rabbit_wi_clear_res(rabbit_walk* w, int n);
 /* ---- rabbit_walk_plant.c */
 /* The torque the plant applies for the controller's u: u clipped to +-torque_limit. */
 void rabbit_wi_applied_torque(const rabbit_walk_model* m, const double* u, double* applied);
+/* The same with the tick's held correction (rabbit_wi_low_level_torque): clip(clip(u) +
+ * u_hold), so the applied torque never passes the limit. While a correction is held the
+ * loop integrates the controller's own model by the C RK4 (the generated step clips u
+ * alone), and the monitor's reaction comes from that torque. */
+void rabbit_wi_plant_torque(const rabbit_walk* w, const double* u, double* applied);
 /* Integrate over h from x with (beta, dbeta, tau): x_next, beta_next and the monitor at
  * x_next (beta_next, m may be NULL). */
 int rabbit_wi_integrate(rabbit_walk* w, const double* x, const double* beta,
@@ -123,12 +128,16 @@ int rabbit_wi_close_step(rabbit_walk* w, double t_imp, rabbit_walk_step* r);
 void rabbit_wi_fill_sample(const rabbit_walk* w, rabbit_walk_sample* s);
 
 /* ---- rabbit_walk_robust.c */
-/* With cfg.torque_filter, the torque u = x[10:14] the low level applies from state x on:
- * filtered (the closest to it with the torque limit and the stance contact's margins held,
- * on the controller's model) and written back into x[10:14] when the filter or the limit
- * acted (*changed = 1: anti-windup, the integrator restarts from the applied torque). The
- * step's peaks (applied, commanded) and active ticks are counted. Off: nothing (0). */
-int rabbit_wi_filter_torque(rabbit_walk* w, double* x, int* changed);
+/* The torque the low level applies from the tick-start state x on (with cfg.torque_filter or
+ * cfg.observer_gain; else nothing): the observer's update, the command u - dhat (u =
+ * x[10:14], the integrated FLBS torque), the filter (or the limit alone) -> the applied
+ * torque. With the filter, x[10:14] restarts from applied + dhat when the filter or the limit
+ * acted (anti-windup). The plant gets clip(clip(u(t)) + u_hold) over the tick (u_hold =
+ * applied - clip(x[10:14]), a zero-order hold: 0 when neither acted). *changed: x or the plant's torque
+ * changed (the monitor is stale). The step's peaks and filter ticks are counted. */
+int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed);
+/* At an impact: the observer is reset (restarts at the next tick), the hold ends. */
+void rabbit_wi_low_level_impact(rabbit_walk* w);
 
 /* ---- rabbit_walk_config.c */
 int rabbit_wi_check_config(rabbit_walk* w);

@@ -39,6 +39,7 @@ void rabbit_wi_fill_sample(const rabbit_walk* w, rabbit_walk_sample* s) {
   s->integral = internal ? d->integral : NAN;
   memcpy(s->tau, d->tau, sizeof s->tau);
   s->y_norm = internal ? d->log_y_norm : NAN;
+  memcpy(s->dhat, d->dhat, sizeof s->dhat);
 }
 
 static int emit_sample(rabbit_walk* w, rabbit_walk_output* out) {
@@ -144,6 +145,7 @@ static int tick_impact(rabbit_walk* w, double h, double s, long n_steps, int* st
   }
   if ((rc = impact(w, t_imp, xm, beta_m, mm.foot_p[0], r, xp, &slip)) != 0) return rc;
   *closed = 1;
+  rabbit_wi_low_level_impact(w);
   if ((rc = rabbit_wi_observe(w, xp, beta_m, d->dbeta, &mp)) != 0) return rc;
   rabbit_wi_stats_add(w, xp + 10, &mp);
   d->impacted = 1;
@@ -187,11 +189,11 @@ static int tick(rabbit_walk* w, double h, long n_steps, int* stop, int* closed,
 
 /* ---- rabbit_walk_run */
 
-/* The torque filter at the tick start (the monitor again when it changed u). */
+/* The applied torque at the tick start (the monitor again when it changed). */
 static int filter_now(rabbit_walk* w) {
   rabbit_walk_data* d = &w->data;
   int rc, changed;
-  if ((rc = rabbit_wi_filter_torque(w, d->x, &changed)) != 0 || !changed) return rc;
+  if ((rc = rabbit_wi_low_level_torque(w, d->x, &changed)) != 0 || !changed) return rc;
   return rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon);
 }
 
@@ -247,14 +249,14 @@ int rabbit_walk_control(rabbit_walk* w, const double* x_measured, double* u_now,
                         double* u_next, double* tau_dist, rabbit_walk_output* out) {
   rabbit_walk_data* d = &w->data;
   double x_pred[RABBIT_NX], beta_next[RABBIT_WALK_NB_MAX];
-  int rc, changed;
+  int rc, changed, i;
   if (w->model.cfg.high_level != RABBIT_WALK_HL_INTERNAL)
     return rabbit_wi_config_error(w, "rabbit_walk_control needs the internal high level");
   if (d->fall_cause != 0) return RABBIT_WALK_FELL;
   if (w->model.cfg.record && (!out || !out->samples || out->n_samples >= out->samples_cap))
     return RABBIT_WALK_FULL;
   memcpy(d->x, x_measured, 10 * sizeof(double));
-  if ((rc = rabbit_wi_filter_torque(w, d->x, &changed)) != 0) return rc;
+  if ((rc = rabbit_wi_low_level_torque(w, d->x, &changed)) != 0) return rc;
   if ((rc = rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon)) != 0) return rc;
   rabbit_wi_stats_add(w, d->x + 10, &d->mon);
   if (rabbit_wi_check_fall(w, 0)) return RABBIT_WALK_FELL;
@@ -263,8 +265,11 @@ int rabbit_walk_control(rabbit_walk* w, const double* x_measured, double* u_now,
   emit_sample(w, out);
   rc = rabbit_wi_integrate(w, d->x, d->beta, d->dbeta, w->model.cfg.dt, x_pred, beta_next, NULL);
   if (rc != 0) return rc;
-  if (u_now) memcpy(u_now, d->x + 10, RABBIT_NU * sizeof(double));
-  if (u_next) memcpy(u_next, x_pred + 10, RABBIT_NU * sizeof(double));
+  for (i = 0; i < RABBIT_NU; ++i) { /* the applied torque, ramped as u (held correction) */
+    const double hold = d->holding ? d->u_applied[i] - d->x[10 + i] : 0.0;
+    if (u_now) u_now[i] = d->holding ? d->u_applied[i] : d->x[10 + i];
+    if (u_next) u_next[i] = x_pred[10 + i] + hold;
+  }
   if (tau_dist) memcpy(tau_dist, d->tau, RABBIT_NU * sizeof(double));
   memcpy(d->x + 10, x_pred + 10, RABBIT_NU * sizeof(double));
   memcpy(d->beta, beta_next, (size_t)w->model.nb * sizeof(double));
@@ -292,6 +297,7 @@ int rabbit_walk_touchdown(rabbit_walk* w, double t_impact, const double* x_pre,
   r->impulse[0] = r->impulse[1] = r->impulse_friction_ratio = r->liftoff_vy = NAN;
   r->impact_slip = 0;
   if ((rc = next_step(w, t_impact, r)) != 0) return rc;
+  rabbit_wi_low_level_impact(w);
   out->n_steps += 1;
   d->impacted = 1;
   memcpy(x, x_post, 10 * sizeof(double));

@@ -10,6 +10,14 @@ void rabbit_wi_applied_torque(const rabbit_walk_model* m, const double* u, doubl
     applied[i] = lim > 0.0 ? (u[i] > lim ? lim : (u[i] < -lim ? -lim : u[i])) : u[i];
 }
 
+void rabbit_wi_plant_torque(const rabbit_walk* w, const double* u, double* applied) {
+  int i;
+  rabbit_wi_applied_torque(&w->model, u, applied);
+  if (!w->data.holding) return;
+  for (i = 0; i < RABBIT_NU; ++i) applied[i] += w->data.u_hold[i];
+  rabbit_wi_applied_torque(&w->model, applied, applied);
+}
+
 /* The inputs (x, beta, dbeta, gains, tau, opts) of step, step1 and monitor. */
 static void set_ctl_args(rabbit_walk* w, const double* x, const double* beta,
                          const double* dbeta) {
@@ -22,13 +30,14 @@ static void set_ctl_args(rabbit_walk* w, const double* x, const double* beta,
   arg[RABBIT_WI_CTL(STEP_ARG_OPTS)] = w->model.opts;
 }
 
-/* dx/dt = (dq, plant ddq at the applied torque + tau, the controller's du/dt) at x, beta. */
+/* dx/dt = (dq, plant ddq at the applied torque + tau, the controller's du/dt) at x, beta
+ * (also the controller's own model while a correction is held: rabbit_wi_plant_torque). */
 static int plant_dx(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
                     double* dx) {
   const double** arg = w->work.arg;
   double u[RABBIT_NU];
   int rc;
-  rabbit_wi_applied_torque(&w->model, x + 10, u);
+  rabbit_wi_plant_torque(w, x + 10, u);
   arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_Q] = x;
   arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_DQ] = x + 5;
   arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_U] = u;
@@ -89,7 +98,8 @@ int rabbit_wi_integrate(rabbit_walk* w, const double* x, const double* beta,
                         rabbit_walk_monitor* m) {
   const double n = (double)w->model.cfg.substeps; /* the step's n input is a double */
   const int one = w->model.cfg.substeps == 1; /* step1: no n input nor n_used output */
-  if (w->model.has_plant) return plant_step(w, x, beta, dbeta, h, x_next, beta_next, m);
+  if (w->model.has_plant || w->data.holding) /* another model, or a held correction */
+    return plant_step(w, x, beta, dbeta, h, x_next, beta_next, m);
   set_ctl_args(w, x, beta, dbeta);
   w->work.arg[RABBIT_WI_CTL(STEP_ARG_DT)] = &h;
   w->work.arg[RABBIT_WI_CTL(STEP_ARG_N)] = &n;
@@ -115,7 +125,7 @@ static int observe_plant(rabbit_walk* w, const double* x, rabbit_walk_monitor* m
   w->work.res[RABBIT_PLANT_SWING_FOOT_RES_P] = m->foot_p;
   w->work.res[RABBIT_PLANT_SWING_FOOT_RES_V] = m->foot_v;
   if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_SWING_FOOT)) != 0) return rc;
-  rabbit_wi_applied_torque(&w->model, x + 10, u);
+  rabbit_wi_plant_torque(w, x + 10, u);
   arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_Q] = x;
   arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_DQ] = x + 5;
   arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_U] = u;
@@ -148,7 +158,7 @@ int rabbit_wi_observe(rabbit_walk* w, const double* x, const double* beta, const
   rabbit_wi_clear_res(w, RABBIT_WI_CTL(MONITOR_N_OUT));
   set_monitor_res(w, RABBIT_WI_CTL(MONITOR_RES_FOOT_P), m);
   rc = rabbit_wi_call(w, RABBIT_WALK_FN_MONITOR);
-  if (rc != 0 || !w->model.has_plant) return rc;
+  if (rc != 0 || !(w->model.has_plant || w->data.holding)) return rc;
   return observe_plant(w, x, m);
 }
 

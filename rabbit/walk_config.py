@@ -56,6 +56,7 @@ def hybrid_options(sc: Scenario) -> HybridOptions:
         torque_filter=ll.torque_filter,
         filter_normal_min=ll.normal_force_min,
         friction_margin=ll.friction_margin,
+        observer_gain=ll.observer_gain,
         gains=FLBSGains(ll.k, ll.lambda1, ll.lambda2, ll.lambda3),
         torque_limit=sc.plant.saturation,
         friction=sc.plant.friction,
@@ -83,6 +84,7 @@ def low_level(cfg: Config, M: int, o: HybridOptions) -> Config:
     cfg["torque_filter"] = 1 if o.torque_filter else 0
     cfg["filter_normal_min"] = o.filter_normal_min
     cfg["friction_margin"] = o.friction_margin
+    cfg["observer_gain"] = o.observer_gain
     cfg["record"] = 1 if o.record_trajectory else 0
     return cfg
 

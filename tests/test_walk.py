@@ -100,6 +100,36 @@ def test_bad_scenario_is_refused_with_its_reason(core, family):
         Walker(family.library, cfg)
 
 
+def test_the_observer_converges_to_a_constant_disturbance_at_its_rate(core, family):
+    """A constant joint disturbance from the first tick: the momentum observer's estimate
+    (samples' dhat) follows tau (1 - (1 - K_O dt)^k), k ticks after its start, within 1 %
+    of |tau|, and is reset
+    at the impact; off (K_O = 0), dhat stays 0."""
+    K, dt = 50.0, 1e-3
+    tau = np.array([8.0, -5.0, 6.0, 3.0])
+    cfg = _config(core, family, v=1.0)
+    cfg.driver = None
+    cfg["observer_gain"] = K
+    w = Walker(family.library, cfg)
+    w.set_demand(1.0)
+    w.set_disturbance(tau)
+    s = w.run(2).samples
+    dhat = np.asarray(s["dhat"]).reshape(-1, 4)
+    first = np.asarray(s["step"]) == 0
+    k = np.arange(first.sum())
+    expect = tau * (1.0 - (1.0 - K * dt) ** k)[:, None]
+    err = np.abs(dhat[first] - expect).max(axis=1)
+    assert err.max() < 0.01 * np.abs(tau).max(), err.max()  # measured: 0.16 %
+    assert np.abs(dhat[first][-50:] - tau).max() < 1e-3 * np.abs(tau).max()
+    second = np.flatnonzero(np.asarray(s["step"]) == 1)
+    assert np.all(dhat[second[0]] == 0.0)  # reset at the impact
+    cfg["observer_gain"] = 0.0
+    w = Walker(family.library, cfg)
+    w.set_demand(1.0)
+    w.set_disturbance(tau)
+    assert np.all(np.asarray(w.run(1).samples["dhat"]) == 0.0)
+
+
 def test_the_demand_is_a_live_input(core, family):
     """Without the scenario driver the walker holds its start speed; the same schedule set
     tick by tick from Python through set_demand walks exactly as the C scenario driver."""

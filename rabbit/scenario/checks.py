@@ -22,6 +22,7 @@ from .tables import (
 
 _NONNEGATIVE = (
     "normal_force_min",
+    "observer_gain",
     "error_floor",
     "rate_band",
     "demand_filter",
@@ -122,6 +123,13 @@ def _check_table(path, name, obj) -> None:
                 )
     if isinstance(obj, LowLevel) and obj.substeps > 16:
         raise _err(path, "low_level.substeps", f"must be <= 16, got {obj.substeps}")
+    if isinstance(obj, LowLevel) and obj.observer_gain * obj.dt > 1:
+        raise _err(
+            path,
+            "low_level.observer_gain",
+            f"must be <= 1 / dt = {1 / obj.dt:g} 1/s (the observer's discrete update), "
+            f"got {obj.observer_gain:g}",
+        )
     if isinstance(obj, LowLevel) and not 0 < obj.friction_margin <= 1:
         raise _err(
             path,

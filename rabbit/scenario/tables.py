@@ -141,6 +141,9 @@ class LowLevel:
     force >= normal_force_min [N] and |F_t| <= friction_margin * friction * F_n (on the
     controller's model at the measured state), and the integrated u restarts from it when the
     filter or the limit acted (anti-windup). Off: the plant clips u and the integrator winds up.
+    observer_gain [1/s]: K_O of the generalized-momentum disturbance observer (0: off); its
+    estimate of the joint disturbance is taken off the low level's torque before the filter,
+    and it is reset at each impact (docs/control.md). K_O dt <= 1.
     """
 
     dt: float = 1e-3
@@ -150,6 +153,7 @@ class LowLevel:
     torque_filter: bool = False
     normal_force_min: float = 20.0
     friction_margin: float = 0.9
+    observer_gain: float = 0.0
     k: tuple[float, ...] = PAPER_GAINS[0]
     lambda1: tuple[float, ...] = PAPER_GAINS[1]
     lambda2: tuple[float, ...] = PAPER_GAINS[2]

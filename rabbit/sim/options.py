@@ -69,7 +69,8 @@ class HybridOptions:
     contact: "strict" (a cone violation is a Fall with cause "slip") or "report" (counted in
     StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on);
     torque_filter: contact-constrained torques with anti-windup (rabbit.scenario.LowLevel),
-    with the margins filter_normal_min [N] and friction_margin (cone friction_margin * mu).
+    with the margins filter_normal_min [N] and friction_margin (cone friction_margin * mu);
+    observer_gain [1/s]: the disturbance observer's K_O (0: off; K_O dt <= 1).
     """
 
     dt: float = 1e-3
@@ -91,6 +92,7 @@ class HybridOptions:
     torque_filter: bool = False
     filter_normal_min: float = 20.0
     friction_margin: float = 0.9
+    observer_gain: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.dt > 0 and math.isfinite(self.dt)):
@@ -107,6 +109,10 @@ class HybridOptions:
         if not (self.filter_normal_min >= 0 and math.isfinite(self.filter_normal_min)):
             raise ValueError(
                 f"HybridOptions.filter_normal_min must be >= 0, got {self.filter_normal_min}"
+            )
+        if not (self.observer_gain >= 0 and self.observer_gain * self.dt <= 1):
+            raise ValueError(
+                f"HybridOptions.observer_gain must be >= 0 and <= 1 / dt, got {self.observer_gain}"
             )
         if not 0 < self.friction_margin <= 1:
             raise ValueError(
