@@ -88,6 +88,44 @@ BAD_PLANT = {
 }
 
 
+def test_low_level_robustness_keys_are_read_and_mapped(tmp_path):
+    from rabbit.walk_config import hybrid_options
+
+    sc = _load(tmp_path, "")
+    ll = sc.low_level
+    assert (ll.torque_filter, ll.normal_force_min, ll.friction_margin, ll.observer_gain) == (
+        False, 20.0, 0.9, 0.0
+    )  # fmt: skip
+    sc = _load(
+        tmp_path,
+        "[low_level]\ntorque_filter = true\nnormal_force_min = 30\nfriction_margin = 0.8\n"
+        "observer_gain = 200\n",
+    )
+    o = hybrid_options(sc)
+    assert (o.torque_filter, o.filter_normal_min, o.friction_margin, o.observer_gain) == (
+        True, 30.0, 0.8, 200.0
+    )  # fmt: skip
+
+
+BAD_LOW_LEVEL = {
+    "filter not bool": ("[low_level]\ntorque_filter = 1\n", r"'low_level\.torque_filter'.*true"),
+    "margin above 1": ("[low_level]\nfriction_margin = 1.5\n", r"'low_level\.friction_margin'"),
+    "force negative": ("[low_level]\nnormal_force_min = -1\n", r"'low_level\.normal_force_min'"),
+    "gain negative": ("[low_level]\nobserver_gain = -1\n", r"'low_level\.observer_gain'"),
+    "gain past 1/dt": (
+        "[low_level]\nobserver_gain = 2000\n",
+        r"'low_level\.observer_gain'.*1 / dt",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_LOW_LEVEL))
+def test_bad_low_level_robustness_keys_are_refused(case, tmp_path):
+    text, message = BAD_LOW_LEVEL[case]
+    with pytest.raises(ScenarioError, match=message):
+        _load(tmp_path, text)
+
+
 @pytest.mark.parametrize("case", sorted(BAD_PLANT))
 def test_bad_plant_is_refused(case, tmp_path):
     text, pattern = BAD_PLANT[case]
