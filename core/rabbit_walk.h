@@ -113,6 +113,11 @@ typedef enum {
 #define RABBIT_WALK_FALL_DIVERGED 6
 #define RABBIT_WALK_FALL_SLIP 7
 
+/* cfg.contact: how the rigid plant's stance contact is judged. */
+#define RABBIT_WALK_CONTACT_REPORT 0
+#define RABBIT_WALK_CONTACT_STRICT 1
+#define RABBIT_WALK_CONTACT_SLIP 2
+
 typedef struct {
   /* ---- low level and plant */
   int M;                      /* Bezier degree of the gait (3 or 5: RABBIT_DEGREES) */
@@ -129,7 +134,12 @@ typedef struct {
   double max_step_time;       /* fall: no impact within this of the step start [s] */
   double scuff_depth;         /* fall: swing foot this far below the ground [m] */
   double friction;            /* Coulomb mu of the ground; <= 0: the cone is not checked */
-  int contact_strict;         /* 1: a cone violation is a fall "slip"; 0: counted only */
+  /* The stance contact (RABBIT_WALK_CONTACT_*): SLIP (the default) lets the stance foot slide
+   * under Coulomb friction when the reaction leaves the cone and stick again when it stops
+   * (rabbit_walk_slip.c), a fall "slip" when it slides more than max_slip in one stance;
+   * STRICT: the first cone violation is a fall "slip"; REPORT: violations are counted. */
+  int contact;
+  double max_slip;            /* SLIP: the longest slide of the stance foot in a stance [m] */
   /* Contact-constrained torques (rabbit_torque_filter.h): each tick the low level's torque
    * is replaced by the closest one with |u_i| <= torque_limit, stance F_n >= filter_normal_min
    * and |F_t| <= friction_margin * friction * F_n (the controller's model at the measured
@@ -222,6 +232,8 @@ typedef struct {
   double tau[RABBIT_NU];       /* disturbance over the tick [N m] */
   double y_norm;               /* e_psi = ||(y, dy)|| */
   double dhat[RABBIT_NU];      /* the observer's estimate of tau over [t, t + dt) [N m] */
+  double stance_foot[2];       /* the stance foot's slide since the step began, its velocity
+                                * (x_f [m], dx_f [m/s]; 0 while stuck) */
 } rabbit_walk_sample;
 
 /* One single-support phase, closed at its impact. */
@@ -235,6 +247,9 @@ typedef struct {
   double complete;             /* 1: the step began at an impact */
   double slip_ticks, impact_slip;
   double filter_ticks;         /* ticks where a contact constraint of the filter acted */
+  double slide, slide_net;     /* the stance foot's slide in the step: path length int |dx_f| dt
+                                * and net displacement x_f [m] (contact SLIP; else 0) */
+  double jam_ticks;            /* ticks with the cone violated and no slide (Painleve) */
   /* the high level when the step closed (NaN with an external high level) */
   double v_desired, v_recommended, pace, torso, step_length_c, psi, alpha1, alpha2;
   double saturated, out_of_range, disturbed;
@@ -269,6 +284,11 @@ typedef int (*rabbit_walk_fn)(const double** arg, double** res, long long int* i
 typedef struct {
   rabbit_walk_fn forward_dynamics, stance_force, swing_foot, kinematics, impact_map;
   const double* params;
+  /* The stance foot sliding (contact SLIP): rabbit_sliding_dynamics and
+   * rabbit_sliding_impact_map of the plant's library (with params: rabbit_plant_*). NULL
+   * with params, or with no other member: this library's. NULL for another library's
+   * plant: it cannot slide, and SLIP judges its contact as STRICT. */
+  rabbit_walk_fn sliding_dynamics, sliding_impact_map;
 } rabbit_walk_plant;
 
 /* The parametric plant's params: (torso, femur, tibia) x (length, mass, inertia, com). */
@@ -303,6 +323,8 @@ enum {
   RABBIT_WALK_FN_MASS_MATRIX,      /* rabbit_mass_matrix (the start on the orbit) */
   RABBIT_WALK_FN_REACTION_AFFINE,  /* rabbit_stance_reaction_affine (the torque filter) */
   RABBIT_WALK_FN_MOMENTUM_RATE,    /* rabbit_momentum_rate_free (the observer) */
+  RABBIT_WALK_FN_SLIDING_DYNAMICS, /* the plant's sliding stance foot (NULL: cannot slide) */
+  RABBIT_WALK_FN_SLIDING_IMPACT,   /* the plant's impact map with the stance foot sliding */
   RABBIT_WALK_N_FN
 };
 

@@ -10,6 +10,8 @@ void rabbit_wi_stats_reset(rabbit_walk_stats* s) {
   s->min_foot_y = INFINITY;
   s->slip_ticks = 0;
   s->filter_ticks = 0;
+  s->jam_ticks = 0;
+  s->slide = 0.0;
 }
 
 void rabbit_wi_stats_add(rabbit_walk* w, const double* u, const rabbit_walk_monitor* m) {
@@ -51,18 +53,41 @@ int rabbit_wi_all_finite(const double* v, int n) {
   return 1;
 }
 
+/* " (contact = slip: this plant cannot slide)" where SLIP falls back to STRICT, else "". */
+static const char* strict_note(const rabbit_walk* w) {
+  return w->model.cfg.contact == RABBIT_WALK_CONTACT_SLIP ? " (contact = slip: this plant has no "
+                                                           "sliding dynamics)"
+                                                         : "";
+}
+
 int rabbit_wi_stance_slip(rabbit_walk* w, const rabbit_walk_monitor* m, double t,
                           const char* where) {
   const double mu = w->model.cfg.friction, fx = m->grf[0], fy = m->grf[1];
   char detail[RABBIT_WALK_DETAIL];
   if (!(mu > 0.0)) return 0;
+  if (rabbit_wi_slip_mode(w)) { /* the stick-slip judge: sliding or jammed, counted */
+    w->data.stats.slip_ticks += w->data.slide_dir != 0 || w->data.jammed;
+    return 0;
+  }
   if (!(fy > 0.0 && fabs(fx) / fy > mu)) return 0;
   w->data.stats.slip_ticks += 1;
-  if (!w->model.cfg.contact_strict) return 0;
+  if (w->model.cfg.contact == RABBIT_WALK_CONTACT_REPORT) return 0;
   snprintf(detail, sizeof detail,
            "stance friction ratio |F_x| / F_y = %.4f > mu = %g at t = %.4f s (stance, %s; "
-           "F = (%.1f, %.1f) N)",
-           fabs(fx) / fy, mu, t, where, fx, fy);
+           "F = (%.1f, %.1f) N)%s",
+           fabs(fx) / fy, mu, t, where, fx, fy, strict_note(w));
+  rabbit_wi_set_fall(w, t, RABBIT_WALK_FALL_SLIP, detail);
+  return 1;
+}
+
+int rabbit_wi_slid_too_far(rabbit_walk* w, double t) {
+  const rabbit_walk_stats* s = &w->data.stats;
+  char detail[RABBIT_WALK_DETAIL];
+  if (!rabbit_wi_slip_mode(w) || !(s->slide > w->model.cfg.max_slip)) return 0;
+  snprintf(detail, sizeof detail,
+           "the stance foot slid %.4f m in this stance > max_slip = %g m (at t = %.4f s; it "
+           "is %.4f m from where the step began)",
+           s->slide, w->model.cfg.max_slip, t, w->data.foot[0]);
   rabbit_wi_set_fall(w, t, RABBIT_WALK_FALL_SLIP, detail);
   return 1;
 }
@@ -73,14 +98,16 @@ int rabbit_wi_impact_slip(rabbit_walk* w, double t_imp, const double* impulse, i
   char what[96], detail[RABBIT_WALK_DETAIL];
   const int slip = mu > 0.0 && !(ratio <= mu);
   *fell = 0;
-  if (!slip || !w->model.cfg.contact_strict) return slip;
+  if (!slip || w->model.cfg.contact == RABBIT_WALK_CONTACT_REPORT) return slip;
   if (fn > 0)
     snprintf(what, sizeof what, "impact impulse |P_x| / P_y = %.4f > mu = %g", ratio, mu);
   else
     snprintf(what, sizeof what, "impact impulse P_y = %.4g N s <= 0", fn);
   snprintf(detail, sizeof detail,
-           "%s at t = %.4f s (impact; P = (%.3f, %.3f) N s on the new stance foot)", what, t_imp,
-           impulse[0], fn);
+           "%s at t = %.4f s (impact; P = (%.3f, %.3f) N s on the new stance foot)%s", what,
+           t_imp, impulse[0], fn,
+           rabbit_wi_slip_mode(w) ? "; a rigid impact that slides is not modelled"
+                                  : strict_note(w));
   rabbit_wi_set_fall(w, t_imp, RABBIT_WALK_FALL_SLIP, detail);
   *fell = 1;
   return slip;
@@ -124,6 +151,7 @@ static int fall_cause(const rabbit_walk* w, int contact, char* d, size_t size) {
 int rabbit_wi_check_fall(rabbit_walk* w, int contact) {
   char d[RABBIT_WALK_DETAIL];
   const int cause = fall_cause(w, contact, d, sizeof d);
+  if (cause == RABBIT_WALK_FALL_NONE && contact && rabbit_wi_slid_too_far(w, w->data.t)) return 1;
   if (cause == RABBIT_WALK_FALL_NONE)
     return contact ? rabbit_wi_stance_slip(w, &w->data.mon, w->data.t, "at a control tick") : 0;
   rabbit_wi_set_fall(w, w->data.t, cause, d);

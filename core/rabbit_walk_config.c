@@ -24,7 +24,8 @@ static void default_low_level(rabbit_walk_config* cfg) {
   cfg->max_step_time = 2.0;
   cfg->scuff_depth = 0.01;
   cfg->friction = 0.7;
-  cfg->contact_strict = 1;
+  cfg->contact = RABBIT_WALK_CONTACT_STRICT;
+  cfg->max_slip = 0.02;
   cfg->torque_filter = 0;
   cfg->filter_normal_min = 20.0;
   cfg->friction_margin = 0.9;
@@ -129,6 +130,9 @@ int rabbit_wi_check_config(rabbit_walk* w) {
     FAIL("friction_margin must be in (0, 1]");
   if (!(g->observer_gain >= 0.0 && g->observer_gain * g->dt <= 1.0))
     FAIL("observer_gain must be >= 0 with observer_gain * dt <= 1");
+  if (g->contact < RABBIT_WALK_CONTACT_REPORT || g->contact > RABBIT_WALK_CONTACT_SLIP)
+    FAIL("contact must be 0 (report), 1 (strict) or 2 (slip)");
+  if (!(g->max_slip > 0.0 && isfinite(g->max_slip))) FAIL("max_slip must be > 0");
   if (g->high_level == RABBIT_WALK_HL_INTERNAL && !(g->speed_min <= g->speed_max))
     FAIL("speed_min must be <= speed_max");
   return 0;
@@ -185,7 +189,7 @@ typedef struct {
 static const walk_field config_fields[] = {
     CI(M), CD(dt), CI(substeps), CD(eps), CD(gains), CI(reinit_u), CD(event_tol),
     CD(torque_limit), CD(hip_min), CD(theta_dot_min), CD(normal_force_min),
-    CD(max_step_time), CD(scuff_depth), CD(friction), CI(contact_strict), CI(torque_filter),
+    CD(max_step_time), CD(scuff_depth), CD(friction), CI(contact), CD(max_slip), CI(torque_filter),
     CD(filter_normal_min), CD(friction_margin), CD(observer_gain), CI(record),
     CI(knob_map), CI(active), CD(k0), CD(knob_scales), CD(torso_bounds), CD(step_bounds),
     CD(limits), CI(failure_bits), CI(valid_knob), CD(valid_range), CD(beta_nom),
@@ -204,7 +208,7 @@ static const walk_field sample_fields[] = {
     SD(t), SD(x), SD(step), SD(t_step_start), SD(impact), SD(y), SD(dy), SD(S_L), SD(V_L),
     SD(foot_p), SD(foot_v), SD(grf), SD(hip), SD(knobs), SD(pace), SD(torso),
     SD(step_length), SD(psi), SD(alpha), SD(v_reference), SD(bias), SD(integral),
-    SD(v_desired), SD(tau), SD(y_norm), SD(dhat),
+    SD(v_desired), SD(tau), SD(y_norm), SD(dhat), SD(stance_foot),
 };
 
 #define RD(f) D_(rabbit_walk_step, f)
@@ -213,7 +217,7 @@ static const walk_field step_fields[] = {
     RD(average_speed), RD(peak_abs_u), RD(peak_abs_u_cmd), RD(min_normal_force),
     RD(max_friction_ratio), RD(min_foot_y), RD(impulse), RD(impulse_friction_ratio),
     RD(liftoff_vy), RD(complete), RD(slip_ticks), RD(impact_slip), RD(filter_ticks),
-    RD(v_desired),
+    RD(slide), RD(slide_net), RD(jam_ticks), RD(v_desired),
     RD(v_recommended), RD(pace), RD(torso), RD(step_length_c), RD(psi), RD(alpha1),
     RD(alpha2), RD(saturated), RD(out_of_range), RD(disturbed),
 };

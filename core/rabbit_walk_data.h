@@ -17,7 +17,8 @@ typedef struct {
 
 typedef struct {
   double peak_abs_u, peak_abs_u_cmd, min_normal_force, max_friction_ratio, min_foot_y;
-  long slip_ticks, filter_ticks;
+  long slip_ticks, filter_ticks, jam_ticks;
+  double slide;                /* path length of the stance foot's slide [m] */
 } rabbit_walk_stats;
 
 /* What a walker knows before it moves (as MuJoCo's mjModel): the validated configuration
@@ -93,6 +94,12 @@ typedef struct {
   double u_applied[RABBIT_NU]; /* the applied torque at the tick start [N m] */
   double u_hold[RABBIT_NU];    /* applied - clip(u) at the tick start, held over the tick */
   int holding;                 /* u_hold != 0 this tick */
+  /* ---- the stance contact (rabbit_walk_slip.c) */
+  int slide_dir;               /* 0: stuck; +-1: the stance foot slides forward / backward */
+  int jammed;                  /* the cone is violated and the foot stays (till the tick ends) */
+  int slip_events;             /* contact events in this tick */
+  double foot[2];              /* x_f since the step began [m], dx_f [m/s] */
+  double tau_seen[RABBIT_NU];  /* the disturbance of the monitor's reaction */
 } rabbit_walk_data;
 
 /* One set of work arrays for every generated call (the calls are sequential). */

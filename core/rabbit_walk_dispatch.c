@@ -63,6 +63,8 @@ static void bind_plant(rabbit_walk_model* m) {
   m->fn[RABBIT_WALK_FN_MASS_MATRIX] = rabbit_mass_matrix;
   m->fn[RABBIT_WALK_FN_REACTION_AFFINE] = rabbit_stance_reaction_affine; /* the controller's */
   m->fn[RABBIT_WALK_FN_MOMENTUM_RATE] = rabbit_momentum_rate_free;
+  m->fn[RABBIT_WALK_FN_SLIDING_DYNAMICS] = rabbit_sliding_dynamics;
+  m->fn[RABBIT_WALK_FN_SLIDING_IMPACT] = rabbit_sliding_impact_map;
 }
 
 int rabbit_wi_bind(rabbit_walk_model* m, int M) {
@@ -115,6 +117,8 @@ static const int counter_of[RABBIT_WALK_N_FN] = {
     11, /* MASS_MATRIX */
     12, /* REACTION_AFFINE */
     12, /* MOMENTUM_RATE */
+    11, /* SLIDING_DYNAMICS */
+    10, /* SLIDING_IMPACT */
 };
 
 /* Arrays, not pointers: the table stays read-only data (no relocations). */

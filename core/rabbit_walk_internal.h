@@ -15,6 +15,8 @@
  *   rabbit_walk_start.c      start and state: init, the orbit start, set_state, getters
  *   rabbit_walk_robust.c     the low level's robustness: the disturbance observer and the
  *                            contact-constrained torques (rabbit_torque_filter.h)
+ *   rabbit_walk_slip.c       the stance contact: the stick-slip judge, the sliding plant,
+ *                            one tick's integration segment in the contact's mode
  *   rabbit_walk_config.c     configuration: defaults, validation, field tables, names
  *   rabbit_walk_scenario.c   the scenario driver (public API only): demand schedule and
  *                            disturbance pulses through the live inputs
@@ -67,10 +69,22 @@ void rabbit_wi_plant_torque(const rabbit_walk* w, const double* u, double* appli
 int rabbit_wi_integrate(rabbit_walk* w, const double* x, const double* beta,
                         const double* dbeta, double h, double* x_next, double* beta_next,
                         rabbit_walk_monitor* m);
+/* du/dt of the controller (its generated du) at x, beta, dbeta. */
+int rabbit_wi_du(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                 double* du);
+/* The plant's swing foot (foot_p, foot_v) and hip at x, into m. */
+int rabbit_wi_observe_foot_hip(rabbit_walk* w, const double* x, rabbit_walk_monitor* m);
 /* The monitor at x: the controller's errors; on another plant, its foot, reaction, hip. */
 int rabbit_wi_observe(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
                       rabbit_walk_monitor* m);
-/* The plant's impact map at xm: x_plus (u re-initialized by u_io if cfg.reinit_u, with
+/* An event function of rabbit_wi_brent: g at s into the segment from x (rabbit_wi_segment). */
+typedef int (*rabbit_wi_event_fn)(rabbit_walk* w, const double* x, double s, double* g);
+/* Brent's method in the form of scipy.optimize.brentq (xtol = 1e-3 event_tol, rtol = 4 eps,
+ * 200 iterations) on event(s), bracket [0, h] with g0 = event(0), g1 = event(h). */
+int rabbit_wi_brent(rabbit_walk* w, rabbit_wi_event_fn event, const double* x, double h,
+                    double g0, double g1, double* root);
+/* The plant's impact map at xm (with the stance foot sliding at data.foot[1] != 0: the
+ * sliding impact map): x_plus (u re-initialized by u_io if cfg.reinit_u, with
  * beta, dbeta), the impulse on the new stance foot and the lift-off velocity. */
 int rabbit_wi_impact_map(rabbit_walk* w, const double* xm, const double* beta,
                          const double* dbeta, double* x_plus, double* impulse, double* liftoff);
@@ -80,10 +94,14 @@ void rabbit_wi_stats_reset(rabbit_walk_stats* s);
 void rabbit_wi_stats_add(rabbit_walk* w, const double* u, const rabbit_walk_monitor* m);
 void rabbit_wi_set_fall(rabbit_walk* w, double t, int cause, const char* detail);
 int rabbit_wi_all_finite(const double* v, int n);
-/* The stance friction cone at m (counted; strict: a fall "slip", returns 1). */
+/* The stance friction cone at m (counted; strict: a fall "slip", returns 1; slip: the ticks
+ * that slide or jam are counted). */
 int rabbit_wi_stance_slip(rabbit_walk* w, const rabbit_walk_monitor* m, double t,
                           const char* where);
-/* The impact impulse's cone: 1 when it is violated (mu > 0); strict: also a fall "slip". */
+/* SLIP: the stance foot slid more than max_slip in this stance: a fall "slip" at t (1). */
+int rabbit_wi_slid_too_far(rabbit_walk* w, double t);
+/* The impact impulse's cone: 1 when it is violated (mu > 0); strict or slip: also a fall
+ * "slip" (an impact that slides is not modelled). */
 int rabbit_wi_impact_slip(rabbit_walk* w, double t_imp, const double* impulse, int* fell);
 /* The fall criteria at the current sample (1 on a fall); contact: also the stance
  * reaction's sign and cone (an external plant judges its real contact itself). */
@@ -138,6 +156,30 @@ void rabbit_wi_fill_sample(const rabbit_walk* w, rabbit_walk_sample* s);
 int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed);
 /* At an impact: the observer is reset (restarts at the next tick), the hold ends. */
 void rabbit_wi_low_level_impact(rabbit_walk* w);
+
+/* ---- rabbit_walk_slip.c */
+/* The stick-slip judge is on: contact SLIP, mu > 0 and a plant that can slide. */
+int rabbit_wi_slip_mode(const rabbit_walk* w);
+/* Integrate the plant over h from (x, foot = (x_f, dx_f)) in the contact's current mode
+ * (stuck: rabbit_wi_integrate; sliding: RK4 of the sliding dynamics with data.slide_dir):
+ * x1, foot1, beta1 (may be NULL) and the monitor m1 at the end (its grf the mode's). */
+int rabbit_wi_segment(rabbit_walk* w, const double* x, const double* foot, double h,
+                      double* x1, double* foot1, double* beta1, rabbit_walk_monitor* m1);
+/* At a tick start (SLIP): the monitor again if the disturbance changed, then the stick rule. */
+int rabbit_wi_contact_start(rabbit_walk* w);
+/* The stick rule at the stuck state now (SLIP; after an impact): the foot may start to slide. */
+int rabbit_wi_contact_stick(rabbit_walk* w);
+/* The contact's next event in the segment just integrated, from the state data.(x, foot,
+ * mon) over `left` to (foot1, m1): *found = 1 and its time *s (Brent), or *found = 0. */
+int rabbit_wi_contact_event(rabbit_walk* w, const double* foot1, const rabbit_walk_monitor* m1,
+                            double left, int* found, double* s);
+/* At the contact event reached (data.x, foot, mon there): the mode switch (a slide stops,
+ * or the stuck foot starts to slide), the monitor of the new mode. */
+int rabbit_wi_contact_switch(rabbit_walk* w);
+/* The segment's end reached: the foot's state foot1, the slide's path length counted. */
+void rabbit_wi_contact_advance(rabbit_walk* w, const double* foot1);
+/* A step begins on a new stance foot: at rest, stuck. */
+void rabbit_wi_contact_new_step(rabbit_walk* w);
 
 /* ---- rabbit_walk_config.c */
 int rabbit_wi_check_config(rabbit_walk* w);

@@ -263,8 +263,8 @@ int rabbit_wi_supervise(rabbit_walk* w) {
   d->step_disturbed |= d->disturbed;
   d->has_last = 1;
   d->last_t = d->t;
-  d->last_x = m->foot_p[0];
-  d->last_vx = m->foot_v[0];
+  d->last_x = m->foot_p[0] + d->foot[0]; /* from where the stance foot was at the step start */
+  d->last_vx = m->foot_v[0] + d->foot[1];
   d->last_t_start = d->t_step_start;
   for (i = 0; i < RABBIT_NU; ++i) e_psi += m->y[i] * m->y[i] + m->dy[i] * m->dy[i];
   e_psi = sqrt(e_psi);

@@ -40,6 +40,7 @@ void rabbit_wi_fill_sample(const rabbit_walk* w, rabbit_walk_sample* s) {
   memcpy(s->tau, d->tau, sizeof s->tau);
   s->y_norm = internal ? d->log_y_norm : NAN;
   memcpy(s->dhat, d->dhat, sizeof s->dhat);
+  memcpy(s->stance_foot, d->foot, sizeof s->stance_foot);
 }
 
 static int emit_sample(rabbit_walk* w, rabbit_walk_output* out) {
@@ -71,7 +72,7 @@ static void plant_record(const rabbit_walk* w, double t_imp, double length,
   r->t_impact = t_imp;
   r->step_length = length;
   r->step_time = t_imp - d->t_step_start;
-  r->average_speed = r->step_time > 0 ? length / r->step_time : NAN;
+  r->average_speed = r->step_time > 0 ? (length + d->foot[0]) / r->step_time : NAN;
   r->peak_abs_u = d->stats.peak_abs_u;
   r->peak_abs_u_cmd = d->stats.peak_abs_u_cmd;
   r->min_normal_force = d->stats.min_normal_force;
@@ -80,6 +81,9 @@ static void plant_record(const rabbit_walk* w, double t_imp, double length,
   r->complete = d->complete;
   r->slip_ticks = (double)d->stats.slip_ticks;
   r->filter_ticks = (double)d->stats.filter_ticks;
+  r->slide = d->stats.slide;
+  r->slide_net = d->foot[0];
+  r->jam_ticks = (double)d->stats.jam_ticks;
 }
 
 /* Close the step at t_imp (the high level's part of r) and begin the next one. */
@@ -125,20 +129,33 @@ static void stop_at(rabbit_walk* w, double t, const double* x, const rabbit_walk
   memcpy(d->beta, beta, sizeof d->beta);
 }
 
-/* The impact s into a tick of length h from the state at the tick start: the impact, then
- * the rest of the tick into (x1, beta1, m1). *stop: the run ends at the impact. */
-static int tick_impact(rabbit_walk* w, double h, double s, long n_steps, int* stop,
-                       int* closed, rabbit_walk_step* r, double* x1, double* beta1,
-                       rabbit_walk_monitor* m1) {
+/* The walker's state becomes (x, mon, beta, foot): the end of a segment. */
+static void advance(rabbit_walk* w, const double* x, const rabbit_walk_monitor* m,
+                    const double* beta, const double* foot) {
   rabbit_walk_data* d = &w->data;
-  double xm[RABBIT_NX], beta_m[RABBIT_WALK_NB_MAX], xp[RABBIT_NX];
+  rabbit_wi_contact_advance(w, foot);
+  memcpy(d->x, x, sizeof d->x);
+  d->mon = *m;
+  memcpy(d->beta, beta, sizeof d->beta);
+}
+
+/* The impact at t_imp, s into the segment from the walker's state: the impact, and the
+ * walker's state after it (the contact's stick rule on the new stance foot). *hit = 0: no
+ * impact (the swing foot behind the stance foot: a scuff). *stop: the run ends here. */
+static int tick_impact(rabbit_walk* w, double t_imp, double s, long n_steps, int* stop,
+                       int* closed, int* hit, rabbit_walk_step* r) {
+  rabbit_walk_data* d = &w->data;
+  double xm[RABBIT_NX], beta_m[RABBIT_WALK_NB_MAX], xp[RABBIT_NX], foot_m[2];
   rabbit_walk_monitor mm, mp;
-  const double t_imp = d->t + s;
   int rc, slip;
-  if ((rc = rabbit_wi_integrate(w, d->x, d->beta, d->dbeta, s, xm, beta_m, &mm)) != 0) return rc;
+  *hit = 0;
+  if ((rc = rabbit_wi_segment(w, d->x, d->foot, s, xm, foot_m, beta_m, &mm)) != 0) return rc;
   if (!(mm.foot_p[0] > 0.0)) return 0; /* behind the stance foot: not an impact (a scuff) */
+  *hit = 1;
+  rabbit_wi_contact_advance(w, foot_m);
   rabbit_wi_stats_add(w, xm + 10, &mm);
-  if (rabbit_wi_stance_slip(w, &mm, t_imp, "just before the impact")) {
+  if (rabbit_wi_stance_slip(w, &mm, t_imp, "just before the impact") ||
+      rabbit_wi_slid_too_far(w, t_imp)) {
     stop_at(w, t_imp, xm, &mm, beta_m);
     *stop = 1;
     return 0;
@@ -146,6 +163,7 @@ static int tick_impact(rabbit_walk* w, double h, double s, long n_steps, int* st
   if ((rc = impact(w, t_imp, xm, beta_m, mm.foot_p[0], r, xp, &slip)) != 0) return rc;
   *closed = 1;
   rabbit_wi_low_level_impact(w);
+  rabbit_wi_contact_new_step(w);
   if ((rc = rabbit_wi_observe(w, xp, beta_m, d->dbeta, &mp)) != 0) return rc;
   rabbit_wi_stats_add(w, xp + 10, &mp);
   d->impacted = 1;
@@ -155,35 +173,52 @@ static int tick_impact(rabbit_walk* w, double h, double s, long n_steps, int* st
     *stop = 1;
     return 0;
   }
-  if (h - s > 0.0) return rabbit_wi_integrate(w, xp, beta_m, d->dbeta, h - s, x1, beta1, m1);
-  memcpy(x1, xp, sizeof xp);
-  memcpy(beta1, beta_m, sizeof beta_m);
-  *m1 = mp;
-  return 0;
+  advance(w, xp, &mp, beta_m, d->foot);
+  return rabbit_wi_contact_stick(w);
 }
 
-/* One tick of length h; returns 0 and sets *stop when the run must end at the state now
- * (n_steps closed, or a slip at an impact). A closed step goes to *r and *closed = 1. */
+/* One tick of length h, in segments that end at an event (an impact, once; a contact
+ * event of the stick-slip judge); returns 0 and sets *stop when the run must end at the
+ * state now (n_steps closed, or a slip at an impact). A closed step goes to *r and
+ * *closed = 1. */
 static int tick(rabbit_walk* w, double h, long n_steps, int* stop, int* closed,
                 rabbit_walk_step* r) {
   rabbit_walk_data* d = &w->data;
-  double x1[RABBIT_NX], beta1[RABBIT_WALK_NB_MAX], s;
+  double x1[RABBIT_NX], beta1[RABBIT_WALK_NB_MAX], foot1[2], s, s_c, done = 0.0;
+  const double t0 = d->t;
   rabbit_walk_monitor m1;
-  int rc;
+  int rc, hit = 0, found, impacted = 0;
   *stop = 0;
   *closed = 0;
   d->ticks += 1;
   d->impacted = 0;
-  if ((rc = rabbit_wi_integrate(w, d->x, d->beta, d->dbeta, h, x1, beta1, &m1)) != 0) return rc;
-  if (d->mon.foot_p[1] > 0.0 && m1.foot_p[1] <= 0.0 && rabbit_wi_all_finite(x1, RABBIT_NX)) {
-    rc = rabbit_walk_locate_impact(w, d->x, h, d->mon.foot_p[1], m1.foot_p[1], &s);
+  if ((rc = rabbit_wi_contact_start(w)) != 0) return rc;
+  while (h - done > 0.0) {
+    rc = rabbit_wi_segment(w, d->x, d->foot, h - done, x1, foot1, beta1, &m1);
+    if (rc != 0 || (rc = rabbit_wi_contact_event(w, foot1, &m1, h - done, &found, &s_c)) != 0)
+      return rc;
+    if (!impacted && d->mon.foot_p[1] > 0.0 && m1.foot_p[1] <= 0.0 &&
+        rabbit_wi_all_finite(x1, RABBIT_NX)) {
+      rc = rabbit_walk_locate_impact(w, d->x, h - done, d->mon.foot_p[1], m1.foot_p[1], &s);
+      if (rc == 0 && (!found || s <= s_c))
+        rc = tick_impact(w, t0 + done + s, s, n_steps, stop, closed, &hit, r);
+      if (rc != 0 || *stop) return rc;
+      if ((!found || s <= s_c) && hit) {
+        impacted = 1;
+        done += s;
+        continue;
+      }
+    }
+    if (!found) {
+      advance(w, x1, &m1, beta1, foot1);
+      return 0;
+    }
+    rc = rabbit_wi_segment(w, d->x, d->foot, s_c, x1, foot1, beta1, &m1);
     if (rc != 0) return rc;
-    rc = tick_impact(w, h, s, n_steps, stop, closed, r, x1, beta1, &m1);
-    if (rc != 0 || *stop) return rc;
+    advance(w, x1, &m1, beta1, foot1); /* to the contact event, then the mode switch */
+    done += s_c;
+    if ((rc = rabbit_wi_contact_switch(w)) != 0) return rc;
   }
-  memcpy(d->x, x1, sizeof x1);
-  d->mon = m1;
-  memcpy(d->beta, beta1, sizeof beta1);
   return 0;
 }
 

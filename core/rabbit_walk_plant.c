@@ -30,6 +30,19 @@ static void set_ctl_args(rabbit_walk* w, const double* x, const double* beta,
   arg[RABBIT_WI_CTL(STEP_ARG_OPTS)] = w->model.opts;
 }
 
+int rabbit_wi_du(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
+                 double* du) {
+  const double** arg = w->work.arg;
+  arg[RABBIT_WI_CTL(DU_ARG_X)] = x;
+  arg[RABBIT_WI_CTL(DU_ARG_BETA)] = beta;
+  arg[RABBIT_WI_CTL(DU_ARG_DBETA)] = dbeta;
+  arg[RABBIT_WI_CTL(DU_ARG_GAINS)] = w->model.gains;
+  arg[RABBIT_WI_CTL(DU_ARG_OPTS)] = w->model.opts;
+  rabbit_wi_clear_res(w, RABBIT_WI_CTL(DU_N_OUT));
+  w->work.res[RABBIT_WI_CTL(DU_RES_DU)] = du;
+  return rabbit_wi_call(w, RABBIT_WALK_FN_DU);
+}
+
 /* dx/dt = (dq, plant ddq at the applied torque + tau, the controller's du/dt) at x, beta
  * (also the controller's own model while a correction is held: rabbit_wi_plant_torque). */
 static int plant_dx(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
@@ -46,14 +59,7 @@ static int plant_dx(rabbit_walk* w, const double* x, const double* beta, const d
   rabbit_wi_clear_res(w, RABBIT_PLANT_FORWARD_DYNAMICS_N_OUT);
   w->work.res[RABBIT_PLANT_FORWARD_DYNAMICS_RES_DDQ] = dx + 5;
   if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_FORWARD_DYNAMICS)) != 0) return rc;
-  arg[RABBIT_WI_CTL(DU_ARG_X)] = x;
-  arg[RABBIT_WI_CTL(DU_ARG_BETA)] = beta;
-  arg[RABBIT_WI_CTL(DU_ARG_DBETA)] = dbeta;
-  arg[RABBIT_WI_CTL(DU_ARG_GAINS)] = w->model.gains;
-  arg[RABBIT_WI_CTL(DU_ARG_OPTS)] = w->model.opts;
-  rabbit_wi_clear_res(w, RABBIT_WI_CTL(DU_N_OUT));
-  w->work.res[RABBIT_WI_CTL(DU_RES_DU)] = dx + 10;
-  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_DU)) != 0) return rc;
+  if ((rc = rabbit_wi_du(w, x, beta, dbeta, dx + 10)) != 0) return rc;
   memcpy(dx, x + 5, 5 * sizeof(double));
   return 0;
 }
@@ -112,11 +118,10 @@ int rabbit_wi_integrate(rabbit_walk* w, const double* x, const double* beta,
   return rabbit_wi_call(w, one ? RABBIT_WALK_FN_STEP1 : RABBIT_WALK_FN_STEP);
 }
 
-/* The plant's foot, reaction and hip at x, when the plant is another model. */
-static int observe_plant(rabbit_walk* w, const double* x, rabbit_walk_monitor* m) {
+int rabbit_wi_observe_foot_hip(rabbit_walk* w, const double* x, rabbit_walk_monitor* m) {
   const double** arg = w->work.arg;
-  const double* params = w->model.plant_params; /* non-NULL: the last input of each */
-  double ddq[5], points[10], u[RABBIT_NU];
+  const double* params = w->model.plant_params; /* NULL for the own model: unused */
+  double points[10];
   int rc;
   arg[RABBIT_PLANT_SWING_FOOT_ARG_Q] = x;
   arg[RABBIT_PLANT_SWING_FOOT_ARG_DQ] = x + 5;
@@ -125,6 +130,23 @@ static int observe_plant(rabbit_walk* w, const double* x, rabbit_walk_monitor* m
   w->work.res[RABBIT_PLANT_SWING_FOOT_RES_P] = m->foot_p;
   w->work.res[RABBIT_PLANT_SWING_FOOT_RES_V] = m->foot_v;
   if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_SWING_FOOT)) != 0) return rc;
+  arg[RABBIT_PLANT_KINEMATICS_ARG_Q] = x;
+  arg[RABBIT_PLANT_KINEMATICS_ARG_PARAMS] = params;
+  rabbit_wi_clear_res(w, RABBIT_PLANT_KINEMATICS_N_OUT);
+  w->work.res[RABBIT_PLANT_KINEMATICS_RES_POINTS] = points;
+  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_KINEMATICS)) != 0) return rc;
+  m->hip[0] = points[2]; /* points (2 x 5, column-major): knee_st, hip, head, ... */
+  m->hip[1] = points[3];
+  return 0;
+}
+
+/* The plant's foot, reaction and hip at x, when the plant is another model. */
+static int observe_plant(rabbit_walk* w, const double* x, rabbit_walk_monitor* m) {
+  const double** arg = w->work.arg;
+  const double* params = w->model.plant_params; /* non-NULL: the last input of each */
+  double ddq[5], u[RABBIT_NU];
+  int rc;
+  if ((rc = rabbit_wi_observe_foot_hip(w, x, m)) != 0) return rc;
   rabbit_wi_plant_torque(w, x + 10, u);
   arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_Q] = x;
   arg[RABBIT_PLANT_FORWARD_DYNAMICS_ARG_DQ] = x + 5;
@@ -140,15 +162,7 @@ static int observe_plant(rabbit_walk* w, const double* x, rabbit_walk_monitor* m
   arg[RABBIT_PLANT_STANCE_FORCE_ARG_PARAMS] = params;
   rabbit_wi_clear_res(w, RABBIT_PLANT_STANCE_FORCE_N_OUT);
   w->work.res[RABBIT_PLANT_STANCE_FORCE_RES_F] = m->grf;
-  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_STANCE_FORCE)) != 0) return rc;
-  arg[RABBIT_PLANT_KINEMATICS_ARG_Q] = x;
-  arg[RABBIT_PLANT_KINEMATICS_ARG_PARAMS] = params;
-  rabbit_wi_clear_res(w, RABBIT_PLANT_KINEMATICS_N_OUT);
-  w->work.res[RABBIT_PLANT_KINEMATICS_RES_POINTS] = points;
-  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_KINEMATICS)) != 0) return rc;
-  m->hip[0] = points[2]; /* points (2 x 5, column-major): knee_st, hip, head, ... */
-  m->hip[1] = points[3];
-  return 0;
+  return rabbit_wi_call(w, RABBIT_WALK_FN_STANCE_FORCE);
 }
 
 int rabbit_wi_observe(rabbit_walk* w, const double* x, const double* beta, const double* dbeta,
@@ -162,16 +176,32 @@ int rabbit_wi_observe(rabbit_walk* w, const double* x, const double* beta, const
   return observe_plant(w, x, m);
 }
 
+/* The plant's sliding functions (contact SLIP): the plant's own, else this library's for
+ * the own or the parametric plant; NULL for another library's plant that has none. */
+static void set_sliding(rabbit_walk_model* m, const rabbit_walk_plant* plant, int par, int other) {
+  rabbit_walk_fn dyn = rabbit_sliding_dynamics, imp = rabbit_sliding_impact_map;
+  if (par) {
+    dyn = rabbit_plant_sliding_dynamics;
+    imp = rabbit_plant_sliding_impact_map;
+  } else if (other) {
+    dyn = imp = NULL;
+  }
+  if (other && plant->sliding_dynamics) dyn = plant->sliding_dynamics;
+  if (other && plant->sliding_impact_map) imp = plant->sliding_impact_map;
+  m->fn[RABBIT_WALK_FN_SLIDING_DYNAMICS] = dyn && imp ? dyn : NULL;
+  m->fn[RABBIT_WALK_FN_SLIDING_IMPACT] = dyn && imp ? imp : NULL;
+}
+
 void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant) {
   rabbit_walk_model* m = &w->model;
   const int par = plant != NULL && plant->params != NULL;
   const int other = plant != NULL && (plant->forward_dynamics != NULL || par);
   const rabbit_walk_plant own = {rabbit_forward_dynamics, rabbit_stance_force,
                                  rabbit_swing_foot,       rabbit_kinematics,
-                                 rabbit_impact_map,       NULL};
+                                 rabbit_impact_map,       NULL, NULL, NULL};
   const rabbit_walk_plant param = {rabbit_plant_forward_dynamics, rabbit_plant_stance_force,
                                    rabbit_plant_swing_foot,       rabbit_plant_kinematics,
-                                   rabbit_plant_impact_map,       NULL};
+                                   rabbit_plant_impact_map,       NULL, NULL, NULL};
   const rabbit_walk_plant* dflt = par ? &param : &own; /* for the NULL members */
   const rabbit_walk_plant* p = other ? plant : &own;
   m->has_plant = other;
@@ -182,6 +212,7 @@ void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant) {
   m->fn[RABBIT_WALK_FN_SWING_FOOT] = p->swing_foot ? p->swing_foot : dflt->swing_foot;
   m->fn[RABBIT_WALK_FN_KINEMATICS] = p->kinematics ? p->kinematics : dflt->kinematics;
   m->fn[RABBIT_WALK_FN_IMPACT_MAP] = p->impact_map ? p->impact_map : dflt->impact_map;
+  set_sliding(m, plant, par, other);
   rabbit_wi_observe(w, w->data.x, w->data.beta, w->data.dbeta, &w->data.mon);
 }
 
@@ -191,16 +222,23 @@ int rabbit_wi_impact_map(rabbit_walk* w, const double* xm, const double* beta,
                          const double* dbeta, double* x_plus, double* impulse, double* liftoff) {
   const double** arg = w->work.arg;
   double** res = w->work.res;
+  const double dx_f = w->data.foot[1]; /* 0 unless the stance foot slides */
+  const int sliding = dx_f != 0.0 && w->model.fn[RABBIT_WALK_FN_SLIDING_IMPACT] != NULL;
   int rc;
   arg[RABBIT_PLANT_IMPACT_MAP_ARG_Q] = xm;
   arg[RABBIT_PLANT_IMPACT_MAP_ARG_DQ] = xm + 5;
   arg[RABBIT_PLANT_IMPACT_MAP_ARG_PARAMS] = w->model.plant_params; /* else unused */
+  if (sliding) {
+    arg[RABBIT_PLANT_SLIDING_IMPACT_MAP_ARG_DX_F] = &dx_f;
+    arg[RABBIT_PLANT_SLIDING_IMPACT_MAP_ARG_PARAMS] = w->model.plant_params;
+  }
   rabbit_wi_clear_res(w, RABBIT_PLANT_IMPACT_MAP_N_OUT);
   res[RABBIT_PLANT_IMPACT_MAP_RES_Q_PLUS] = x_plus;
   res[RABBIT_PLANT_IMPACT_MAP_RES_DQ_PLUS] = x_plus + 5;
   res[RABBIT_PLANT_IMPACT_MAP_RES_IMPULSE] = impulse;
   res[RABBIT_PLANT_IMPACT_MAP_RES_LIFTOFF] = liftoff;
-  if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_IMPACT_MAP)) != 0) return rc;
+  rc = rabbit_wi_call(w, sliding ? RABBIT_WALK_FN_SLIDING_IMPACT : RABBIT_WALK_FN_IMPACT_MAP);
+  if (rc != 0) return rc;
   if (w->model.cfg.reinit_u)
     return rabbit_wi_u_io(w, x_plus, x_plus + 5, beta, dbeta, x_plus + 10);
   memcpy(x_plus + 10, xm + 10, RABBIT_NU * sizeof(double));
@@ -208,9 +246,9 @@ int rabbit_wi_impact_map(rabbit_walk* w, const double* xm, const double* beta,
 }
 
 static int foot_height(rabbit_walk* w, const double* x, double s, double* g) {
-  double xs[RABBIT_NX];
+  double xs[RABBIT_NX], foot[2];
   rabbit_walk_monitor m;
-  int rc = rabbit_wi_integrate(w, x, w->data.beta, w->data.dbeta, s, xs, NULL, &m);
+  int rc = rabbit_wi_segment(w, x, w->data.foot, s, xs, foot, NULL, &m);
   *g = m.foot_p[1];
   return rc;
 }
@@ -237,10 +275,8 @@ static void brent_step(double xpre, double xcur, double xblk, double fpre, doubl
   *scur = sbis;
 }
 
-/* Brent's method in the form of scipy.optimize.brentq (xtol = 1e-3 event_tol, rtol = 4 eps,
- * 200 iterations) on g(s) = foot_y(step(x, s)), bracket [0, h]. */
-int rabbit_walk_locate_impact(rabbit_walk* w, const double* x, double h, double g0, double g1,
-                              double* root) {
+int rabbit_wi_brent(rabbit_walk* w, rabbit_wi_event_fn event, const double* x, double h,
+                    double g0, double g1, double* root) {
   const double xtol = 1e-3 * w->model.cfg.event_tol, rtol = 4.0 * DBL_EPSILON;
   double xpre = 0.0, xcur = h, xblk = 0.0, fpre = g0, fcur = g1, fblk = 0.0;
   double spre = 0.0, scur = 0.0, sbis, delta;
@@ -273,8 +309,13 @@ int rabbit_walk_locate_impact(rabbit_walk* w, const double* x, double h, double 
       xcur += scur;
     else
       xcur += (sbis > 0.0 ? delta : -delta);
-    if ((rc = foot_height(w, x, xcur, &fcur)) != 0) return rc;
+    if ((rc = event(w, x, xcur, &fcur)) != 0) return rc;
   }
   *root = xcur;
   return 0;
+}
+
+int rabbit_walk_locate_impact(rabbit_walk* w, const double* x, double h, double g0, double g1,
+                              double* root) {
+  return rabbit_wi_brent(w, foot_height, x, h, g0, g1, root);
 }

@@ -131,6 +131,8 @@ int rabbit_walk_set_state(rabbit_walk* w, double t, const double* x, const doubl
   d->awaiting = 0;
   d->hl_k = 0;
   rabbit_wi_stats_reset(&d->stats);
+  rabbit_wi_contact_new_step(w); /* the stance foot at rest: stuck */
+  memset(d->tau_seen, 0, sizeof d->tau_seen);
   if ((rc = rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon)) != 0) return rc;
   rabbit_wi_stats_add(w, d->x + 10, &d->mon);
   d->sample_due = 1;

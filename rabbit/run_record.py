@@ -86,6 +86,8 @@ def collect(sc: Scenario, g, knobs, run: WalkOutput, reachable: dict, wall: floa
                 "max_friction_ratio": float(r["max_friction_ratio"]),
                 "slip_ticks": int(r["slip_ticks"]),
                 "impact_slip": int(r["impact_slip"]),
+                "slide": float(r["slide"]),
+                "jam_ticks": int(r["jam_ticks"]),
             }
         )
         c = plant.get(rows[-1]["step"])
@@ -98,12 +100,14 @@ def collect(sc: Scenario, g, knobs, run: WalkOutput, reachable: dict, wall: floa
     x = np.asarray(s["x"]).reshape(n, 14)
     stance_x = np.zeros(n)
     offset, k = 0.0, 0
-    impacts = [(row["t_impact"], row["step_length"]) for row in rows]
+    # each step moves the stance foot by its length and by the stance foot's slide (slip)
+    impacts = [(float(r["t_impact"]), float(r["step_length"] + r["slide_net"])) for r in run.steps]
+    slide = np.asarray(s["stance_foot"]).reshape(n, 2)[:, 0]
     for i, t in enumerate(s["t"]):
         while k < len(impacts) and t >= impacts[k][0] - 1e-12:
             offset += impacts[k][1]
             k += 1
-        stance_x[i] = offset
+        stance_x[i] = offset + slide[i]
     knob_arrays = {"beta_c": np.column_stack([s["torso"], s["step_length"]])}
     if "pace" in knobs.names:
         knob_arrays["pace"] = np.array(s["pace"])

@@ -34,6 +34,9 @@ from .walk import (
 if TYPE_CHECKING:
     from .sim.options import HybridOptions
 
+CONTACT_CODES = {"report": 0, "strict": 1, "slip": 2}
+"""HybridOptions.contact -> rabbit_walk_config.contact (RABBIT_WALK_CONTACT_*)."""
+
 REFERENCE_TAU = 0.1
 """Time constant [s] with which the limited reference returns to the shaped demand."""
 
@@ -61,6 +64,7 @@ def hybrid_options(sc: Scenario) -> HybridOptions:
         torque_limit=sc.plant.saturation,
         friction=sc.plant.friction,
         contact=sc.plant.contact,
+        max_slip=sc.plant.max_slip,
     )
 
 
@@ -80,7 +84,8 @@ def low_level(cfg: Config, M: int, o: HybridOptions) -> Config:
     cfg["max_step_time"] = o.max_step_time
     cfg["scuff_depth"] = o.scuff_depth
     cfg["friction"] = o.friction if o.friction is not None else 0.0
-    cfg["contact_strict"] = 1 if o.contact == "strict" else 0
+    cfg["contact"] = CONTACT_CODES[o.contact]
+    cfg["max_slip"] = o.max_slip
     cfg["torque_filter"] = 1 if o.torque_filter else 0
     cfg["filter_normal_min"] = o.filter_normal_min
     cfg["friction_margin"] = o.friction_margin

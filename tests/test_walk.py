@@ -55,7 +55,7 @@ def test_flags_counts_and_enums_are_typed_int(core):
     cfg = core.layouts[0]
     dtype = cfg.dtype()
     ints = {
-        "M", "substeps", "reinit_u", "contact_strict", "torque_filter", "record", "knob_map",
+        "M", "substeps", "reinit_u", "contact", "torque_filter", "record", "knob_map",
         "active",
         "failure_bits", "valid_knob", "family_n_chart", "family_n_segments", "high_level",
         "saturation_bisections", "feedback", "critic_enabled",

@@ -73,6 +73,14 @@ STEPS: dict[str, Column] = {
     "disturbed": Column("0/1", "a disturbance pulse acted during the step", integer=True),
     "slip_ticks": Column("-", "ticks outside the friction cone (contact = report)"),
     "impact_slip": Column("0/1", "the impact impulse left the friction cone"),
+    "slide": Column(
+        "m", "path length of the stance foot's slide in the step (contact = slip; else 0)"
+    ),
+    "jam_ticks": Column(
+        "-",
+        "ticks with the cone violated and no unique slide (Painleve: the foot jams)",
+        integer=True,
+    ),
 }
 """steps.csv, one row per completed step, in column order."""
 
@@ -91,7 +99,7 @@ TRAJECTORY: dict[str, Array] = {
     "v_desired": Array("m/s", "demanded speed"),
     "tau_dist": Array("N m", "disturbance torques on the 4 joints", (4,)),
     "y_norm": Array("rad, rad/s", "output error ||(y, dy)|| of the low level"),
-    "stance_foot_x": Array("m", "x of the stance foot"),
+    "stance_foot_x": Array("m", "x of the stance foot (its slide included, contact = slip)"),
 }
 """trajectory.npz, arrays at the control rate (a run may add others, e.g. names, units)."""
 

@@ -133,6 +133,9 @@ def summarize(res: RunResults) -> dict:
         "peak_abs_u": _peak(rows, "peak_abs_u", traj),
         "peak_abs_u_cmd": float(np.abs(traj["u"]).max()) if len(traj.get("u", [])) else math.nan,
         "filter_ticks": int(sum(r.get("filter_ticks", 0) for r in rows)),
+        "slide_total": float(sum(r.get("slide", 0.0) for r in rows)),
+        "slide_worst": max((r.get("slide", 0.0) for r in rows), default=0.0),
+        "jam_ticks": int(sum(r.get("jam_ticks", 0) for r in rows)),
         "min_normal_force": min((r["min_normal_force"] for r in rows), default=math.nan),
         "max_friction_ratio": max((r["max_friction_ratio"] for r in rows), default=math.nan),
         "saturated_steps": int(sat.sum()),
@@ -197,7 +200,13 @@ def format_summary(summary: dict) -> str:
     )
     slips, impact_slips = summary.get("slip_ticks", 0), summary.get("impact_slips", 0)
     mode = (summary.get("plant") or {}).get("contact", "report")
-    if (slips or impact_slips) and mode != "strict":  # strict: the slip is the fall below
+    if mode == "slip" and summary.get("slide_total", 0.0) > 0.0:
+        lines.append(
+            f"stance foot slid {1e3 * summary['slide_total']:.2f} mm in all, at most "
+            f"{1e3 * summary['slide_worst']:.2f} mm in one step ({slips} ticks sliding or "
+            f"jammed, {summary.get('jam_ticks', 0)} jammed; slip mode)"
+        )
+    elif (slips or impact_slips) and mode not in ("strict", "slip"):  # the slip is the fall
         lines.append(
             f"friction cone violated in {slips} ticks and at {impact_slips} impacts ({mode} mode)"
         )

@@ -58,6 +58,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "disturbance.n_steps": (0, MAX_STEPS, "steps"),
     "plant.torque_limit": (0.0, 1e4, "N m (0: off)"),
     "plant.friction": (1e-3, 10.0, "(Coulomb mu)"),
+    "plant.max_slip": (1e-6, 10.0, "m (the longest slide in one stance)"),
     "low_level.k": (0.0, 1e6, "(FLBS gain)"),
     "low_level.lambda1": (0.0, 1e6, "(FLBS gain)"),
     "low_level.lambda2": (0.0, 1e6, "(FLBS gain)"),

@@ -14,7 +14,7 @@ KNOBS = ("pace", "torso", "step_length")
 """Knob names: `pace` moves along a gait family (rabbit.gait.family); `torso` and
 `step_length` deform the gait (absolute on a single gait, offsets on a family)."""
 PLANT_ENGINES = ("rigid", "mujoco")
-PLANT_CONTACTS = ("strict", "report")
+PLANT_CONTACTS = ("slip", "strict", "report")
 ALPHA_MAX = 10.0
 """Largest accepted gain alpha1, alpha2 [1/s] of the adaptive law."""
 
@@ -189,9 +189,14 @@ class Plant:
     C is generated once into the cache). torque_limit [N m]: actuator saturation, the plant applies
     u clipped to +-torque_limit (the controller does not know it); 0 turns it off (as in the
     paper). friction: Coulomb mu (> 0) of the ground; the stance reaction and each impact
-    impulse are checked against the cone every tick. contact: "strict" (a cone violation
-    ends the run as a fall with cause "slip") or "report" (the run goes on; violations are
-    counted per step as slip_ticks and impact_slip).
+    impulse are checked against the cone every tick. contact: how the rigid plant's stance
+    contact is judged: "slip" (the stance foot slides under Coulomb friction when its reaction
+    leaves the cone and sticks again when it stops, docs/control.md; a fall with cause "slip"
+    when it slides more than max_slip [m] in one stance; steps.csv reports each step's slide),
+    "strict" (a cone violation ends the run as a fall with cause "slip") or "report" (the
+    run goes on; violations are counted per step as slip_ticks and impact_slip). An impact
+    impulse outside the cone is a fall "slip" in "slip" and "strict" (an impact that slides
+    is not modelled). On MuJoCo, "slip" is MuJoCo's own contact judged by max_slip.
     """
 
     engine: str = "rigid"
@@ -199,6 +204,7 @@ class Plant:
     torque_limit: float = 150.0
     friction: float = 0.7
     contact: str = "strict"
+    max_slip: float = 0.02
 
     @property
     def saturation(self) -> float | None:

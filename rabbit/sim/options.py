@@ -14,7 +14,7 @@ from rabbit_codegen.constants import PAPER_GAINS as PAPER_GAINS_TABLE
 N_SUBSTEPS_MAX = 16
 """Most RK4 substeps per call of the generated step (rabbit_codegen.controller.N_SUBSTEPS_MAX)."""
 
-CONTACT_MODES = ("strict", "report")
+CONTACT_MODES = ("slip", "strict", "report")
 """HybridOptions.contact: a friction-cone violation ends the run, or is only counted."""
 
 
@@ -66,8 +66,10 @@ class HybridOptions:
     the ground on the paper gait, a scrape rather than a fall; see StepRecord.min_foot_y);
     record_trajectory: keep the samples at the control rate;
     friction: Coulomb coefficient mu of the ground (None: the friction cone is not checked);
-    contact: "strict" (a cone violation is a Fall with cause "slip") or "report" (counted in
-    StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on);
+    contact: "slip" (the stance foot slides under Coulomb friction when the reaction leaves the
+    cone and sticks again when it stops; a Fall "slip" when it slides more than max_slip [m]
+    in one stance), "strict" (a cone violation is a Fall with cause "slip") or "report"
+    (counted in StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on);
     torque_filter: contact-constrained torques with anti-windup (rabbit.scenario.LowLevel),
     with the margins filter_normal_min [N] and friction_margin (cone friction_margin * mu);
     observer_gain [1/s]: the disturbance observer's K_O (0: off; K_O dt <= 1).
@@ -89,6 +91,7 @@ class HybridOptions:
     raise_on_fall: bool = False
     friction: float | None = None
     contact: str = "strict"
+    max_slip: float = 0.02
     torque_filter: bool = False
     filter_normal_min: float = 20.0
     friction_margin: float = 0.9
@@ -118,6 +121,8 @@ class HybridOptions:
             raise ValueError(
                 f"HybridOptions.friction_margin must be in (0, 1], got {self.friction_margin}"
             )
+        if not (self.max_slip > 0 and math.isfinite(self.max_slip)):
+            raise ValueError(f"HybridOptions.max_slip must be > 0 [m], got {self.max_slip}")
         if self.contact not in CONTACT_MODES:
             raise ValueError(
                 f"HybridOptions.contact must be one of {', '.join(CONTACT_MODES)}, "

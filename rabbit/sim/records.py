@@ -26,7 +26,10 @@ class StepRecord:
     friction cone (HybridOptions.friction; 0 when not checked); impact_slip: the impulse of
     the impact ending the step left the cone (P_y <= 0 or |P_x| / P_y > mu). In contact =
     "strict" mode the first violation ends the run: slip_ticks stays 0, and the step whose
-    impact slipped is the last record, with impact_slip True.
+    impact slipped is the last record, with impact_slip True. With contact = "slip", slip_ticks
+    counts the samples where the stance foot slid or jammed (the cone violated and the slide
+    ill-posed: jam_ticks), slide [m] is the path length of the stance foot's slide in the step
+    and slide_net [m] its displacement (included in average_speed).
     """
 
     index: int
@@ -47,6 +50,9 @@ class StepRecord:
     impact_slip: bool = False
     peak_abs_u_cmd: float = math.nan
     filter_ticks: int = 0
+    slide: float = 0.0
+    slide_net: float = 0.0
+    jam_ticks: int = 0
 
     @property
     def peak_abs_torque(self) -> float:
@@ -89,7 +95,8 @@ class FallError(RuntimeError):
 
 @dataclass
 class Trajectory:
-    """Samples at the control rate: t [s], x = (q, dq, u) (n x 14), step index, y, dy, S_L, V_L."""
+    """Samples at the control rate: t [s], x = (q, dq, u) (n x 14), step index, y, dy, S_L, V_L,
+    and the stance foot's (x_f [m], dx_f [m/s]) since its step began (n x 2; 0 while stuck)."""
 
     t: np.ndarray
     x: np.ndarray
@@ -98,6 +105,7 @@ class Trajectory:
     dy: np.ndarray
     S_L: np.ndarray
     V_L: np.ndarray
+    stance_foot: np.ndarray | None = None
 
     @property
     def q(self) -> np.ndarray:
@@ -163,6 +171,9 @@ def result_of(out: WalkOutput, st: dict, recorded: bool) -> HybridResult:
             impact_slip=bool(r["impact_slip"]),
             peak_abs_u_cmd=float(r["peak_abs_u_cmd"]),
             filter_ticks=int(r["filter_ticks"]),
+            slide=float(r["slide"]),
+            slide_net=float(r["slide_net"]),
+            jam_ticks=int(r["jam_ticks"]),
         )
         for r in out.steps
     ]
@@ -176,6 +187,7 @@ def result_of(out: WalkOutput, st: dict, recorded: bool) -> HybridResult:
             np.array(s["dy"]).reshape(-1, 4),
             np.array(s["S_L"]).reshape(-1, 4),
             np.array(s["V_L"]),
+            np.array(s["stance_foot"]).reshape(-1, 2),
         )
         if recorded
         else None

@@ -21,6 +21,8 @@ from ._abi import (
     N_PLANT_PARAMS,
     PLANT_FUNCTIONS,
     PLANT_PARAM_FUNCTIONS,
+    PLANT_PARAM_SLIDING_FUNCTIONS,
+    PLANT_SLIDING_FUNCTIONS,
     TICK,
     UPDATE,
     Output,
@@ -29,6 +31,14 @@ from ._abi import (
 from ._layout import Rows, ptr
 from .core import Config, Core, ScenarioDriver
 from .data import Command, Hook, Tick, WalkFall, WalkOutput
+
+
+def _plant_struct(lib, functions, params, sliding) -> ctypes.Array:
+    """A rabbit_walk_plant: the five functions of `lib`, params (an address or None), the two
+    sliding functions."""
+    address = [ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in functions]
+    slide = [ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in sliding]
+    return (ctypes.c_void_p * 8)(*address, params, *slide)
 
 
 def _copy(driver: ScenarioDriver) -> ScenarioDriver:
@@ -179,9 +189,7 @@ class Walker:
             have = {k: max(f[k] for f in mine["functions"].values()) for k in need}
             if any(need[k] > have[k] for k in need):
                 raise WalkError(f"the plant's {n} needs work sizes {need} > {have}")
-        self._plant = (ctypes.c_void_p * (len(names) + 1))(  # the last member: params = NULL
-            *[ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names], None
-        )
+        self._plant = _plant_struct(lib, names, None, PLANT_SLIDING_FUNCTIONS)
         self._plant_lib = lib
         self.core.lib.rabbit_walk_set_plant(self._w, ctypes.addressof(self._plant))
 
@@ -199,9 +207,11 @@ class Walker:
             raise WalkError(f"plant params: {N_PLANT_PARAMS} finite numbers, got {params!r}")
         lib = self.core.lib
         self._plant_params = (ctypes.c_double * N_PLANT_PARAMS)(*values)
-        self._plant = (ctypes.c_void_p * (len(PLANT_PARAM_FUNCTIONS) + 1))(
-            *[ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in PLANT_PARAM_FUNCTIONS],
+        self._plant = _plant_struct(
+            lib,
+            PLANT_PARAM_FUNCTIONS,
             ctypes.addressof(self._plant_params),
+            PLANT_PARAM_SLIDING_FUNCTIONS,
         )
         self._plant_lib = lib
         lib.rabbit_walk_set_plant(self._w, ctypes.addressof(self._plant))

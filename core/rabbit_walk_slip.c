@@ -1,0 +1,226 @@
+/* rabbit_walk_slip.c -- the stance contact of the rigid plant with cfg.contact = SLIP.
+ *
+ * The stance foot sticks while its reaction is inside the Coulomb cone, and slides under
+ * kinetic friction F_t = -mu F_n sign(dx_f) when it is not, with its horizontal position x_f
+ * a coordinate of the plant (the generated rabbit_sliding_dynamics; the controller keeps its
+ * own stuck model and does not know the foot slides).
+ *
+ * The stick rule, at dx_f = 0 (stuck, or a slide that has just stopped), on the stuck
+ * reaction F: stick if F_y > 0 and |F_x| <= mu F_y; else slide against the friction the foot
+ * lacks, s = -sign(F_x). Two cases do not slide: F_y <= 0 (lift-off, which the fall checks
+ * judge by the normal force), and a slide with no unique solution (Painleve: the foot's
+ * effective inverse inertia kn = G_nn - mu_s G_nt <= 0), where the foot jams: it stays
+ * stuck and the tick is counted (jam_ticks). The onset of a slide inside a tick is the zero
+ * of mu F_y - |F_x| on the stuck motion, its end the zero of s dx_f on the sliding motion
+ * (Brent's method on the same integrators). A step ends on a new stance foot at rest; an
+ * impact while sliding uses rabbit_sliding_impact_map. The path length int |dx_f| dt of one
+ * stance over cfg.max_slip is a fall "slip". */
+#include "rabbit_walk_internal.h"
+
+#define SLIP_EVENTS_MAX 8 /* contact events in one tick; beyond: the foot jams till its end */
+
+int rabbit_wi_slip_mode(const rabbit_walk* w) {
+  const rabbit_walk_model* m = &w->model;
+  return m->cfg.contact == RABBIT_WALK_CONTACT_SLIP && m->cfg.friction > 0.0 &&
+         m->fn[RABBIT_WALK_FN_SLIDING_DYNAMICS] != NULL;
+}
+
+/* The sliding plant at x with mu_s = (slide sign) mu: ddq, ddx_f, F = (F_x, F_n) and kn
+ * (outputs may be NULL). */
+static int sliding(rabbit_walk* w, const double* x, double mu_s, double* ddq, double* ddx_f,
+                   double* F, double* kn) {
+  const double** arg = w->work.arg;
+  double** res = w->work.res;
+  double u[RABBIT_NU];
+  rabbit_wi_plant_torque(w, x + 10, u);
+  arg[RABBIT_PLANT_SLIDING_DYNAMICS_ARG_Q] = x;
+  arg[RABBIT_PLANT_SLIDING_DYNAMICS_ARG_DQ] = x + 5;
+  arg[RABBIT_PLANT_SLIDING_DYNAMICS_ARG_U] = u;
+  arg[RABBIT_PLANT_SLIDING_DYNAMICS_ARG_TAU_DIST] = w->data.tau;
+  arg[RABBIT_PLANT_SLIDING_DYNAMICS_ARG_MU_S] = &mu_s;
+  arg[RABBIT_PLANT_SLIDING_DYNAMICS_ARG_PARAMS] = w->model.plant_params; /* else unused */
+  rabbit_wi_clear_res(w, RABBIT_PLANT_SLIDING_DYNAMICS_N_OUT);
+  res[RABBIT_PLANT_SLIDING_DYNAMICS_RES_DDQ] = ddq;
+  res[RABBIT_PLANT_SLIDING_DYNAMICS_RES_DDX_F] = ddx_f;
+  res[RABBIT_PLANT_SLIDING_DYNAMICS_RES_F] = F;
+  res[RABBIT_PLANT_SLIDING_DYNAMICS_RES_KN] = kn;
+  return rabbit_wi_call(w, RABBIT_WALK_FN_SLIDING_DYNAMICS);
+}
+
+static double mu_s(const rabbit_walk* w) {
+  return (double)w->data.slide_dir * w->model.cfg.friction;
+}
+
+/* d/dt of X = (x, x_f, dx_f) while sliding: (dq, ddq, du/dt, dx_f, ddx_f). */
+static int slide_dx(rabbit_walk* w, const double* X, const double* beta, const double* dbeta,
+                    double* dX) {
+  double F[2], kn;
+  int rc;
+  if ((rc = sliding(w, X, mu_s(w), dX + 5, dX + RABBIT_NX + 1, F, &kn)) != 0) return rc;
+  if ((rc = rabbit_wi_du(w, X, beta, dbeta, dX + 10)) != 0) return rc;
+  memcpy(dX, X + 5, 5 * sizeof(double));
+  dX[RABBIT_NX] = X[RABBIT_NX + 1];
+  return 0;
+}
+
+/* The monitor at x while sliding: the controller's, with the sliding reaction. */
+static int observe_sliding(rabbit_walk* w, const double* x, const double* beta,
+                           const double* dbeta, rabbit_walk_monitor* m) {
+  double kn;
+  int rc;
+  if ((rc = rabbit_wi_observe(w, x, beta, dbeta, m)) != 0) return rc; /* foot, hip: q only */
+  return sliding(w, x, mu_s(w), NULL, NULL, m->grf, &kn);
+}
+
+/* Classical RK4 over h of the sliding plant (beta(t) = beta + dbeta t, as the step). */
+static int slide_step(rabbit_walk* w, const double* x, const double* foot, double h,
+                      double* x1, double* foot1, double* beta1, rabbit_walk_monitor* m1) {
+  enum { N = RABBIT_NX + 2 };
+  const rabbit_walk_data* d = &w->data;
+  const double c[4] = {0.0, 0.5, 0.5, 1.0};
+  double k[4][N], X[N], Xs[N], bs[RABBIT_WALK_NB_MAX], bn[RABBIT_WALK_NB_MAX];
+  const int nb = w->model.nb;
+  int s, i, rc;
+  memcpy(X, x, RABBIT_NX * sizeof(double));
+  X[RABBIT_NX] = foot[0];
+  X[RABBIT_NX + 1] = foot[1];
+  for (s = 0; s < 4; ++s) {
+    for (i = 0; i < N; ++i) Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * k[s - 1][i];
+    for (i = 0; i < nb; ++i) bs[i] = d->beta[i] + d->dbeta[i] * (c[s] * h);
+    if ((rc = slide_dx(w, Xs, bs, d->dbeta, k[s])) != 0) return rc;
+  }
+  for (i = 0; i < N; ++i) Xs[i] = X[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+  for (i = 0; i < nb; ++i) bn[i] = d->beta[i] + d->dbeta[i] * h;
+  memcpy(x1, Xs, RABBIT_NX * sizeof(double));
+  foot1[0] = Xs[RABBIT_NX];
+  foot1[1] = Xs[RABBIT_NX + 1];
+  if (beta1) memcpy(beta1, bn, (size_t)nb * sizeof(double));
+  return m1 ? observe_sliding(w, Xs, bn, d->dbeta, m1) : 0;
+}
+
+int rabbit_wi_segment(rabbit_walk* w, const double* x, const double* foot, double h,
+                      double* x1, double* foot1, double* beta1, rabbit_walk_monitor* m1) {
+  const rabbit_walk_data* d = &w->data;
+  if (d->slide_dir != 0) return slide_step(w, x, foot, h, x1, foot1, beta1, m1);
+  foot1[0] = foot[0];
+  foot1[1] = foot[1];
+  return rabbit_wi_integrate(w, x, d->beta, d->dbeta, h, x1, beta1, m1);
+}
+
+/* The monitor at the walker's state in the contact's mode. */
+static int observe_mode(rabbit_walk* w) {
+  rabbit_walk_data* d = &w->data;
+  if (d->slide_dir != 0) return observe_sliding(w, d->x, d->beta, d->dbeta, &d->mon);
+  return rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon);
+}
+
+static void jam(rabbit_walk* w, int count) {
+  if (count && !w->data.jammed) w->data.stats.jam_ticks += 1;
+  w->data.jammed = 1;
+}
+
+/* The stick rule at the stuck state data.(x, mon); forced: at a located onset, where the
+ * reaction is on the cone's border, slide whichever side of it the root fell. */
+static int stick_rule(rabbit_walk* w, int forced) {
+  rabbit_walk_data* d = &w->data;
+  const double mu = w->model.cfg.friction, fx = d->mon.grf[0], fy = d->mon.grf[1];
+  double F[2], kn;
+  int dir, rc;
+  if (!(fy > 0.0)) {
+    jam(w, 0); /* lift-off: the normal force's fall check judges it */
+    return 0;
+  }
+  if (!forced && fabs(fx) <= mu * fy) return 0;
+  if (++d->slip_events > SLIP_EVENTS_MAX) {
+    jam(w, 1);
+    return 0;
+  }
+  dir = fx > 0.0 ? -1 : 1;
+  if ((rc = sliding(w, d->x, dir * mu, NULL, NULL, F, &kn)) != 0) return rc;
+  if (!(kn > 0.0)) {
+    jam(w, 1); /* Painleve: no unique slide */
+    return 0;
+  }
+  d->slide_dir = dir;
+  d->mon.grf[0] = F[0];
+  d->mon.grf[1] = F[1];
+  return 0;
+}
+
+int rabbit_wi_contact_start(rabbit_walk* w) {
+  rabbit_walk_data* d = &w->data;
+  int rc;
+  d->jammed = 0;
+  d->slip_events = 0;
+  if (!rabbit_wi_slip_mode(w)) return 0;
+  if (d->slide_dir != 0 || memcmp(d->tau, d->tau_seen, sizeof d->tau) != 0) {
+    memcpy(d->tau_seen, d->tau, sizeof d->tau);
+    if ((rc = observe_mode(w)) != 0) return rc;
+  }
+  return rabbit_wi_contact_stick(w);
+}
+
+int rabbit_wi_contact_stick(rabbit_walk* w) {
+  if (!rabbit_wi_slip_mode(w) || w->data.slide_dir != 0 || w->data.jammed) return 0;
+  return stick_rule(w, 0);
+}
+
+/* The event functions of the segment from x (data.foot, data.slide_dir) at s. */
+static int cone_margin(rabbit_walk* w, const double* x, double s, double* g) {
+  double x1[RABBIT_NX], foot1[2];
+  rabbit_walk_monitor m;
+  const int rc = rabbit_wi_segment(w, x, w->data.foot, s, x1, foot1, NULL, &m);
+  *g = w->model.cfg.friction * m.grf[1] - fabs(m.grf[0]);
+  return rc;
+}
+
+static int slide_speed(rabbit_walk* w, const double* x, double s, double* g) {
+  double x1[RABBIT_NX], foot1[2];
+  const int rc = rabbit_wi_segment(w, x, w->data.foot, s, x1, foot1, NULL, NULL);
+  *g = (double)w->data.slide_dir * foot1[1];
+  return rc;
+}
+
+int rabbit_wi_contact_event(rabbit_walk* w, const double* foot1, const rabbit_walk_monitor* m1,
+                            double left, int* found, double* s) {
+  const rabbit_walk_data* d = &w->data;
+  const double mu = w->model.cfg.friction;
+  double g0, g1;
+  *found = 0;
+  if (!rabbit_wi_slip_mode(w) || d->jammed || !rabbit_wi_all_finite(foot1, 2)) return 0;
+  if (d->slide_dir != 0) {
+    g1 = (double)d->slide_dir * foot1[1];
+    if (g1 > 0.0) return 0;
+    g0 = fmax((double)d->slide_dir * d->foot[1], DBL_MIN); /* 0 at the onset: moving since */
+    *found = 1;
+    return rabbit_wi_brent(w, slide_speed, d->x, left, g0, g1, s);
+  }
+  g0 = mu * d->mon.grf[1] - fabs(d->mon.grf[0]);
+  g1 = mu * m1->grf[1] - fabs(m1->grf[0]);
+  if (!(g0 >= 0.0 && g1 < 0.0)) return 0;
+  *found = 1;
+  return rabbit_wi_brent(w, cone_margin, d->x, left, g0, g1, s);
+}
+
+int rabbit_wi_contact_switch(rabbit_walk* w) {
+  rabbit_walk_data* d = &w->data;
+  int rc;
+  if (d->slide_dir == 0) return stick_rule(w, 1);
+  d->foot[1] = 0.0; /* the slide stops: the stick rule on the stuck reaction */
+  d->slide_dir = 0;
+  if ((rc = rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon)) != 0) return rc;
+  return stick_rule(w, 0);
+}
+
+void rabbit_wi_contact_advance(rabbit_walk* w, const double* foot1) {
+  rabbit_walk_data* d = &w->data;
+  if (d->slide_dir != 0) d->stats.slide += (double)d->slide_dir * (foot1[0] - d->foot[0]);
+  d->foot[0] = foot1[0];
+  d->foot[1] = foot1[1];
+}
+
+void rabbit_wi_contact_new_step(rabbit_walk* w) {
+  rabbit_walk_data* d = &w->data;
+  d->foot[0] = d->foot[1] = 0.0;
+  d->slide_dir = 0;
+}
