@@ -24,7 +24,7 @@ static void default_low_level(rabbit_walk_config* cfg) {
   cfg->max_step_time = 2.0;
   cfg->scuff_depth = 0.01;
   cfg->friction = 0.7;
-  cfg->contact = RABBIT_WALK_CONTACT_STRICT;
+  cfg->contact = RABBIT_WALK_CONTACT_SLIP;
   cfg->max_slip = 0.02;
   cfg->torque_filter = 0;
   cfg->filter_normal_min = 20.0;

@@ -8,9 +8,12 @@
  * The stick rule, at dx_f = 0 (stuck, or a slide that has just stopped), on the stuck
  * reaction F: stick if F_y > 0 and |F_x| <= mu F_y; else slide against the friction the foot
  * lacks, s = -sign(F_x). Two cases do not slide: F_y <= 0 (lift-off, which the fall checks
- * judge by the normal force), and a slide with no unique solution (Painleve: the foot's
- * effective inverse inertia kn = G_nn - mu_s G_nt <= 0), where the foot jams: it stays
- * stuck and the tick is counted (jam_ticks). The onset of a slide inside a tick is the zero
+ * judge by the normal force), and a slide with no consistent solution, where the foot jams:
+ * it stays stuck and the tick is counted (jam_ticks). That is Painleve's case, where the
+ * foot's effective inverse inertia kn = G_nn - mu_s G_nt <= 0, and its neighbourhood where
+ * kn is small and positive and the sliding normal force F_n comes out negative (seen on the
+ * family's orbit for backward slides: kn ~ 0.004 against 0.17 forward, F_n -2700 N while the
+ * stuck F_n is +150 N). The onset of a slide inside a tick is the zero
  * of mu F_y - |F_x| on the stuck motion, its end the zero of s dx_f on the sliding motion
  * (Brent's method on the same integrators). A step ends on a new stance foot at rest; an
  * impact while sliding uses rabbit_sliding_impact_map. The path length int |dx_f| dt of one
@@ -137,8 +140,8 @@ static int stick_rule(rabbit_walk* w, int forced) {
   }
   dir = fx > 0.0 ? -1 : 1;
   if ((rc = sliding(w, d->x, dir * mu, NULL, NULL, F, &kn)) != 0) return rc;
-  if (!(kn > 0.0)) {
-    jam(w, 1); /* Painleve: no unique slide */
+  if (!(kn > 0.0 && F[1] > 0.0)) {
+    jam(w, 1); /* Painleve: no slide that keeps the foot on the ground */
     return 0;
   }
   d->slide_dir = dir;

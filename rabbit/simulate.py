@@ -217,6 +217,7 @@ def simulate(
             friction=sc.plant.friction,
             torque_limit=sc.plant.saturation,
             contact=sc.plant.contact,
+            max_slip=sc.plant.max_slip,
             timestep=TIMESTEP if mujoco_timestep is None else mujoco_timestep,
             on_step=watch,
         )

@@ -99,7 +99,9 @@ def test_touchdown_at_the_step_also_walks(family):
 def test_low_friction_is_a_slip(family):
     """mu = 0.3 is below the gait's stance friction ratio (0.34): strict contact ends the
     run as a slip in the first step."""
-    out = run_mujoco(_walker(family, friction=0.3), family.library.params, 3, friction=0.3)
+    out = run_mujoco(
+        _walker(family, friction=0.3), family.library.params, 3, friction=0.3, contact="strict"
+    )
     assert out.fall is not None and out.fall.cause == "slip", out.fall
     assert out.fall.step == 0
 

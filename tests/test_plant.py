@@ -35,7 +35,7 @@ def test_plant_defaults_hold_the_plant_to_physics(tmp_path):
     assert sc.plant == Plant()
     assert sc.plant.engine == "rigid" and sc.plant.model == ""
     assert sc.plant.torque_limit == 150.0 and sc.torque_limit == 150.0  # on by default
-    assert sc.plant.friction == 0.7 and sc.plant.contact == "strict"
+    assert sc.plant.friction == 0.7 and sc.plant.contact == "slip" and sc.plant.max_slip == 0.02
     assert Scenario(name="x").plant == Plant()
 
 
@@ -77,7 +77,10 @@ BAD_PLANT = {
     "torque bool": ("[plant]\ntorque_limit = false\n", r"'plant\.torque_limit'.*number"),
     "friction zero": ("[plant]\nfriction = 0.0\n", r"'plant\.friction'.*> 0"),
     "friction inf": ("[plant]\nfriction = inf\n", r"'plant\.friction'.*finite"),
-    "contact": ('[plant]\ncontact = "soft"\n', r"'plant\.contact'.*'strict', 'report'.*'soft'"),
+    "contact": (
+        '[plant]\ncontact = "soft"\n',
+        r"'plant\.contact'.*'slip', 'strict', 'report'.*'soft'",
+    ),
     "unknown key": ("[plant]\nmass = 3\n", r"'plant\.mass'.*unknown"),
     "not a table": ("plant = 3\n", r"'plant'.*table"),
     "legacy negative": ("torque_limit = -1\n", r"'torque_limit'.*>= 0"),
@@ -137,7 +140,7 @@ def test_bad_plant_is_refused(case, tmp_path):
 
 
 def test_hybrid_options_validate_the_contact_settings():
-    assert HybridOptions().friction is None and HybridOptions().contact == "strict"
+    assert HybridOptions().friction is None and HybridOptions().contact == "slip"
     with pytest.raises(ValueError, match="friction"):
         HybridOptions(friction=0.0)
     with pytest.raises(ValueError, match="contact"):

@@ -51,8 +51,10 @@ def _swing_foot(q, p):
 
 
 def _recomputed_speeds(traj, p) -> np.ndarray:
-    """Step length and time from the samples: the swing foot extrapolated to y = 0."""
+    """Step length and time from the samples: the swing foot extrapolated to y = 0, plus the
+    stance foot's net slide in the step (stance_foot_x: the steps before, then the slide)."""
     t, q, dq, step = traj["t"], traj["q"], traj["dq"], traj["step"]
+    sfx, offset = traj["stance_foot_x"], 0.0
     foot = _swing_foot(q, p)
     h = 1e-7
     foot_next = _swing_foot(q + h * dq, p)
@@ -62,7 +64,8 @@ def _recomputed_speeds(traj, p) -> np.ndarray:
     for k in change:
         dt = -foot[k, 1] / vel[k, 1]
         t_imp.append(t[k] + dt)
-        length.append(foot[k, 0] + vel[k, 0] * dt)
+        length.append(foot[k, 0] + vel[k, 0] * dt + sfx[k] - offset)
+        offset += length[-1]
     t_imp = np.array(t_imp)
     starts = np.concatenate([[t[0]], t_imp[:-1]])
     return np.array(length) / (t_imp - starts)

@@ -106,7 +106,8 @@ def run_mujoco(
     *,
     friction: float = 0.7,
     torque_limit: float | None = 150.0,
-    contact: str = "strict",
+    contact: str = "slip",
+    max_slip: float = 0.02,
     timestep: float = TIMESTEP,
     on_step: Callable[[np.ndarray], None] | None = None,
     mjcf_options: dict | None = None,
@@ -115,7 +116,8 @@ def run_mujoco(
     """Walk `walker`'s controller on the MuJoCo model of `params` for n_steps touchdowns.
 
     friction: the feet's mu; torque_limit [N m]: the motors' limit (None or 0: off);
-    contact: "strict" (a slip is a fall) or "report" (slips are counted); timestep [s]:
+    contact: "slip" (MuJoCo's foot slides; a fall "slip" past max_slip [m] in one stance),
+    "strict" (a slip is a fall) or "report" (slips are counted); timestep [s]:
     MuJoCo's step (the walker's dt must be a whole number of them); on_step: called with
     the step records closed so far after each touchdown (progress); mjcf_options: more
     keywords for rabbit.mujoco.mjcf.to_mjcf (contact softness). Ctrl-C returns what was walked,
@@ -125,8 +127,8 @@ def run_mujoco(
     mujoco = require_mujoco()
     if touchdown_at not in ("tick", "step"):
         raise ValueError(f"touchdown_at must be 'tick' or 'step', got {touchdown_at!r}")
-    if contact not in ("strict", "report"):
-        raise ValueError(f"contact must be 'strict' or 'report', got {contact!r}")
+    if contact not in ("slip", "strict", "report"):
+        raise ValueError(f"contact must be 'slip', 'strict' or 'report', got {contact!r}")
     limit = float(torque_limit) if torque_limit else NO_TORQUE_LIMIT
     m, d = build(
         params, friction=friction, torque_limit=limit, timestep=timestep, **(mjcf_options or {})
@@ -223,6 +225,9 @@ def run_mujoco(
         if foot_hold is None:
             foot_hold = float(ps[0])
         stats.travel = max(stats.travel, abs(float(ps[0]) - foot_hold))
+        if contact == "slip" and stats.travel > max_slip:
+            slid = f"the stance foot slid {stats.travel:.4f} m in this stance > max_slip"
+            return fallen("slip", f"{slid} = {max_slip:g} m at t = {t:.4f} s", t)
         slip = None
         if speed > SLIP_SPEED:
             slip = f"stance foot sliding at {speed:.4f} m/s > {SLIP_SPEED} m/s"

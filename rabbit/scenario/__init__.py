@@ -6,8 +6,10 @@ validated on load; errors name the file, the key and the problem.
 
 The `[plant]` table (`Plant`) holds the simulated robot to physics: engine = "rigid" (or
 "mujoco", rabbit.mujoco.plant), model = "" (the controller's model), torque_limit = 150 N m
-(on by default; 0 = off), friction = 0.7 (mu) and contact = "strict" (a friction-cone
-violation is a fall with cause "slip") or "report" (counted). The older top-level
+(on by default; 0 = off), friction = 0.7 (mu) and contact = "slip" (the stance foot slides
+under Coulomb friction when its reaction leaves the cone and sticks again; a fall "slip" past
+max_slip = 0.02 m in one stance), "strict" (a friction-cone violation is a fall with cause
+"slip") or "report" (counted). The older top-level
 `torque_limit` key still works: it sets
 plant.torque_limit (an error when [plant] gives a different one).
 """

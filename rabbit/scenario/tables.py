@@ -203,7 +203,7 @@ class Plant:
     model: str = ""
     torque_limit: float = 150.0
     friction: float = 0.7
-    contact: str = "strict"
+    contact: str = "slip"
     max_slip: float = 0.02
 
     @property

@@ -90,7 +90,7 @@ class HybridOptions:
     record_trajectory: bool = True
     raise_on_fall: bool = False
     friction: float | None = None
-    contact: str = "strict"
+    contact: str = "slip"
     max_slip: float = 0.02
     torque_filter: bool = False
     filter_normal_min: float = 20.0

@@ -4,7 +4,7 @@
                            [--seed S] [--steps M] [--model NAME|PATH] [--gait G]
 
 KIND `push`: torque pulses on all four joints for 20 % of step 3, at a random phase and a
-stratified magnitude (0-250 N m), on the default gait family at 1.0 m/s with strict
+stratified magnitude (0-250 N m), on the default gait family at 1.0 m/s with stick-slip
 contact. Writes DIR/trials.csv (one row per trial), DIR/summary.json (survival rate and its
 95 % Wilson interval per magnitude class, the 50 % survival magnitude), DIR/survival.png
 and DIR/speed_error.png, atomically (Ctrl-C: exit status 130, the completed trials in

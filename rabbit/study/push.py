@@ -2,7 +2,8 @@
 
 Trial i walks the base scenario (paper-step's controller: the default gait family, the pace
 knob) at a constant demand of `speed` (1.0 m/s) on the plant held to physics (torque limit
-150 N m, friction mu 0.7, strict contact: leaving the friction cone is a fall, `slip`).
+150 N m, friction mu 0.7, stick-slip contact: the stance foot may slide and stick again, a
+slide of more than 2 cm in one stance is a fall `slip`).
 In step `first_step` (3) a pulse of `magnitude` N m acts on the joints with weights
 `joints` (all four, 1) for `share` (0.2) of the step's predicted duration, starting at
 `phase` of it; the run goes on to `steps` (10) steps in all, or to a fall.
@@ -48,7 +49,7 @@ class PushParams:
     """Parameters of a push study (module doc): base scenario and gait, demand speed
     [m/s], the pulse (magnitudes [N m], joints weights, share of a step, first_step), the
     run (steps, tail steps of the speed error) and the plant (torque_limit [N m], friction
-    mu, contact "strict" or "report")."""
+    mu, contact "slip", "strict" or "report")."""
 
     scenario: str = "paper-step"
     gait: str = "family"
@@ -63,7 +64,7 @@ class PushParams:
     tail: int = 3
     torque_limit: float = 150.0
     friction: float = 0.7
-    contact: str = "strict"
+    contact: str = "slip"
 
 
 COLUMNS = (
@@ -236,7 +237,7 @@ KIND = Kind(
     name="push",
     description=(
         "joint-torque pulses (all four joints, 20 % of one step) at a random phase and "
-        "stratified magnitude on the default gait family at 1.0 m/s, strict contact"
+        "stratified magnitude on the default gait family at 1.0 m/s, stick-slip contact"
     ),
     defaults=PushParams(),
     trial=trial,
