@@ -168,7 +168,10 @@ def _inputs(library) -> dict:
     c, dc = fam.chart(1.0)
     pre, gp = f"rabbit_control_m{M}", f"rabbit_gait_m{M}"
     return {
-        "step": (f"{pre}_step", [x, beta, zero, gains, tau, opts, np.array([1e-3]), np.ones(1)]),
+        "step": (
+            f"{pre}_step",
+            [x, beta, zero, gains, tau, opts, np.array([1e-3]), np.ones(1), np.zeros(4)],
+        ),
         "u_io": (f"{pre}_u_io", [q, dq, beta, zero, gains]),
         "monitor": (f"{pre}_monitor", [x, beta, zero, gains, tau, opts]),
         "hzd": (f"{gp}_hzd", [beta]),

@@ -146,6 +146,23 @@ class FLBS:
         self.hip = kinematics.joint_positions(q, p)["hip"]
 
 
+HOLD_DOC = (
+    "u_hold [N m], order of u: a correction held over the call, the plant applies "
+    "clip(clip(u) + u_hold) (a torque filter's or disturbance observer's; zeros: none)"
+)
+
+
+def held_disturbance(x, u_hold, opts):
+    """tau_hold(x) = clip(clip(u) + u_hold) - clip(u): what a held correction adds to the
+    plant's clipped torque (the plant's torque is clip(u) + tau_dist + tau_hold); exactly
+    0 for u_hold = 0, so the call is then the call without it."""
+    u, u_max = x[10:14], opts[1]
+    clip_u = ca.if_else(u_max > 0, ca.fmin(ca.fmax(u, -u_max), u_max), u)
+    held = clip_u + u_hold
+    applied = ca.if_else(u_max > 0, ca.fmin(ca.fmax(held, -u_max), u_max), held)
+    return applied - clip_u
+
+
 def _rk4(f, x, h, times):
     """One classical RK4 step of dx/dt = f(x, t) over h, f evaluated at the four stage times."""
     k1 = f(x, times[0])
@@ -164,15 +181,16 @@ def _rk4_body(vf: ca.Function, M: int) -> ca.Function:
     tau = ca.MX.sym("tau_dist", 4)
     opts = ca.MX.sym("opts", N_OPTS)
     h = ca.MX.sym("h")
+    hold = ca.MX.sym("u_hold", 4)
     x, i = acc[:N_STATE], acc[N_STATE]
     t0 = i * h
 
     def f(xs, t):
-        return vf(xs, beta + dbeta * t, dbeta, gains, tau, opts)
+        return vf(xs, beta + dbeta * t, dbeta, gains, tau + held_disturbance(xs, hold, opts), opts)
 
     x_next = _rk4(f, x, h, (t0, t0 + h / 2, t0 + h / 2, t0 + h))
-    args = [acc, beta, dbeta, gains, tau, opts, h]
-    names = ["acc", "beta", "dbeta", "gains", "tau_dist", "opts", "h"]
+    args = [acc, beta, dbeta, gains, tau, opts, h, hold]
+    names = ["acc", "beta", "dbeta", "gains", "tau_dist", "opts", "h", "u_hold"]
     step = ca.Function(f"rk4_m{M}", args, [ca.vertcat(x_next, i + 1)], names, ["acc_next"])
     skip = ca.Function(f"rk4_skip_m{M}", args, [acc], names, ["acc_next"])
     switch = ca.Function.conditional(f"rk4_if_m{M}", [skip], step)
@@ -267,17 +285,18 @@ def add_control_functions(mod: CModule, M: int, p: ModelParams) -> None:
     opts = ca.MX.sym("opts", N_OPTS)
     dt = ca.MX.sym("dt")
     n = ca.MX.sym("n")
+    hold = ca.MX.sym("u_hold", 4)
     n_used = ca.fmin(ca.fmax(ca.floor(n + 0.5), 1), N_SUBSTEPS_MAX)
     h = dt / n_used
-    acc = loop(ca.vertcat(x, 0), beta, dbeta, gains, tau, opts, h, n_used)
+    acc = loop(ca.vertcat(x, 0), beta, dbeta, gains, tau, opts, h, hold, n_used)
     x_next = acc[:N_STATE, N_SUBSTEPS_MAX - 1]
     beta_next = beta + dbeta * dt
-    mon = monitor(x_next, beta_next, dbeta, gains, tau, opts)
+    mon = monitor(x_next, beta_next, dbeta, gains, tau + held_disturbance(x_next, hold, opts), opts)
     f = ca.Function(
         f"{pre}_step",
-        [x, beta, dbeta, gains, tau, opts, dt, n],
+        [x, beta, dbeta, gains, tau, opts, dt, n, hold],
         [x_next, beta_next, n_used, *mon],
-        ["x", "beta", "dbeta", "gains", "tau_dist", "opts", "dt", "n"],
+        ["x", "beta", "dbeta", "gains", "tau_dist", "opts", "dt", "n", "u_hold"],
         ["x_next", "beta_next", "n_used", *[name for name, _, _ in monitor_outs]],
     )
     mod.add_function(
@@ -295,6 +314,7 @@ def add_control_functions(mod: CModule, M: int, p: ModelParams) -> None:
             OPTS_DOC,
             "duration of the call [s] (any value, e.g. a fraction of a tick to locate an event)",
             f"number of RK4 substeps, rounded and clipped to 1..{N_SUBSTEPS_MAX}; h = dt / n",
+            HOLD_DOC,
         ],
         [
             "x at t + dt",
@@ -318,18 +338,19 @@ def _add_single_step(mod: CModule, M: int, vf: ca.Function, monitor, monitor_out
     tau = ca.MX.sym("tau_dist", 4)
     opts = ca.MX.sym("opts", N_OPTS)
     h = ca.MX.sym("dt")
+    hold = ca.MX.sym("u_hold", 4)
 
     def f(xs, t):
-        return vf(xs, beta + dbeta * t, dbeta, gains, tau, opts)
+        return vf(xs, beta + dbeta * t, dbeta, gains, tau + held_disturbance(xs, hold, opts), opts)
 
     x_next = _rk4(f, x, h, (0, h / 2, h / 2, h))
     beta_next = beta + dbeta * h
-    mon = monitor(x_next, beta_next, dbeta, gains, tau, opts)
+    mon = monitor(x_next, beta_next, dbeta, gains, tau + held_disturbance(x_next, hold, opts), opts)
     fn = ca.Function(
         f"{pre}_step1",
-        [x, beta, dbeta, gains, tau, opts, h],
+        [x, beta, dbeta, gains, tau, opts, h, hold],
         [x_next, beta_next, *mon],
-        ["x", "beta", "dbeta", "gains", "tau_dist", "opts", "dt"],
+        ["x", "beta", "dbeta", "gains", "tau_dist", "opts", "dt", "u_hold"],
         ["x_next", "beta_next", *[name for name, _, _ in monitor_outs]],
     )
     mod.add_function(
@@ -344,6 +365,7 @@ def _add_single_step(mod: CModule, M: int, vf: ca.Function, monitor, monitor_out
             TAU_DOC,
             OPTS_DOC,
             "duration of the step [s]",
+            HOLD_DOC,
         ],
         ["x at t + dt", "beta + dbeta dt", *[doc + " at t + dt" for _, _, doc in monitor_outs]],
     )

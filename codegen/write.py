@@ -170,8 +170,10 @@ _API_DOC = """\
  *      dq+ = Phi' dtheta+; u = rabbit_control_m<M>_u_io(q+, dq+, beta, dbeta, gains), so
  *      that S_L = 0; x = (q+, dq+, u).
  *   3. Every control tick (e.g. dt = 1 ms): rabbit_control_m<M>_step(x, beta, dbeta, gains,
- *      tau_dist, opts, dt, n = 1) -> x_next, beta_next and the monitor at the end state
- *      (swing foot p and v, ground reaction, hip, y, dy, S_L, V_L).
+ *      tau_dist, opts, dt, n = 1, u_hold = 0) -> x_next, beta_next and the monitor at the
+ *      end state (swing foot p and v, ground reaction, hip, y, dy, S_L, V_L). u_hold: a
+ *      torque correction held over the call (a filter's or observer's; the plant applies
+ *      clip(clip(u) + u_hold)); zeros give the call without it, bit for bit.
  *   4. Impact: when foot_p[1] goes from > 0 to <= 0 in a tick, find s in (0, dt] with
  *      foot_p[1](step(x, dt = s)) = 0 (Brent or bisection on s, re-integrating from the
  *      start of the tick; the step is a smooth function of its dt), integrate to s, and
@@ -182,7 +184,8 @@ _API_DOC = """\
  *      swing-foot height go out of range, or when no impact comes.
  *   Cost per call and the measured times: docs/embedding.md.
  *
- * ROBUST-WALKING KERNELS (docs/control.md; the walking loop does not call them yet)
+ * ROBUST-WALKING KERNELS (docs/control.md; rabbit_walk.h's torque filter, disturbance
+ * observer and stick-slip contact call them)
  *   rabbit_stance_reaction_affine(q, dq, tau_dist) -> F0, Fu: the stuck stance reaction
  *     F = F0 + Fu u, exactly (the contact constraints of a torque filter are linear in u).
  *   rabbit_momentum(q, dq) -> p = D dq; rabbit_momentum_rate_free(q, dq) -> n, p with

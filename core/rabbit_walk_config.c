@@ -110,7 +110,7 @@ static int check_family(rabbit_walk* w) {
 
 int rabbit_wi_check_config(rabbit_walk* w) {
   const rabbit_walk_config* g = &w->model.cfg;
-  if (!(g->dt > 0.0 && isfinite(g->dt))) FAIL("dt must be > 0");
+  if (!(g->dt >= 1e-6 && g->dt <= 0.1)) FAIL("dt must be in [1e-6, 0.1] s");
   if (!(g->substeps >= 1 && g->substeps <= RABBIT_N_SUBSTEPS_MAX))
     FAIL("substeps must be an integer in 1..RABBIT_N_SUBSTEPS_MAX");
   if (!(g->event_tol > 0.0)) FAIL("event_tol must be > 0");

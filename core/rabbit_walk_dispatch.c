@@ -35,6 +35,8 @@
   WALK_SAME_PORT(M, CONTROL, STEP_RES_FOOT_P);                                          \
   WALK_SAME_PORT(M, CONTROL, STEP1_RES_FOOT_P);                                         \
   WALK_SAME_PORT(M, CONTROL, STEP_ARG_N);                                               \
+  WALK_SAME_PORT(M, CONTROL, STEP_ARG_U_HOLD);                                          \
+  WALK_SAME_PORT(M, CONTROL, STEP1_ARG_U_HOLD);                                         \
   WALK_SAME_PORT(M, CONTROL, MONITOR_RES_FOOT_P);                                       \
   WALK_SAME_PORT(M, CONTROL, MONITOR_RES_V_L);                                          \
   WALK_SAME_PORT(M, CONTROL, DU_ARG_OPTS);                                              \

@@ -60,9 +60,8 @@ void rabbit_wi_clear_res(rabbit_walk* w, int n);
 /* The torque the plant applies for the controller's u: u clipped to +-torque_limit. */
 void rabbit_wi_applied_torque(const rabbit_walk_model* m, const double* u, double* applied);
 /* The same with the tick's held correction (rabbit_wi_low_level_torque): clip(clip(u) +
- * u_hold), so the applied torque never passes the limit. While a correction is held the
- * loop integrates the controller's own model by the C RK4 (the generated step clips u
- * alone), and the monitor's reaction comes from that torque. */
+ * u_hold), so the applied torque never passes the limit. The generated step takes the
+ * correction as its u_hold input (the same torque); the monitor's reaction comes from it. */
 void rabbit_wi_plant_torque(const rabbit_walk* w, const double* u, double* applied);
 /* Integrate over h from x with (beta, dbeta, tau): x_next, beta_next and the monitor at
  * x_next (beta_next, m may be NULL). */
@@ -151,9 +150,16 @@ void rabbit_wi_fill_sample(const rabbit_walk* w, rabbit_walk_sample* s);
  * x[10:14], the integrated FLBS torque), the filter (or the limit alone) -> the applied
  * torque. With the filter, x[10:14] restarts from applied + dhat when the filter or the limit
  * acted (anti-windup). The plant gets clip(clip(u(t)) + u_hold) over the tick (u_hold =
- * applied - clip(x[10:14]), a zero-order hold: 0 when neither acted). *changed: x or the plant's torque
- * changed (the monitor is stale). The step's peaks and filter ticks are counted. */
+ * applied - clip(x[10:14]), a zero-order hold: 0 when neither acted). *changed: 0, or the bits
+ * RABBIT_WI_CHANGED_X (x changed: the monitor is stale) and RABBIT_WI_CHANGED_TORQUE (the
+ * plant's torque changed: the monitor's reaction is stale). The step's peaks and filter
+ * ticks are counted. */
+#define RABBIT_WI_CHANGED_X 1
+#define RABBIT_WI_CHANGED_TORQUE 2
 int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed);
+/* The stance reaction at x under the applied torque data.u_applied and data.tau, from the
+ * controller's model (rabbit_stance_reaction_affine: F0 + Fu u, exact). */
+int rabbit_wi_held_reaction(rabbit_walk* w, const double* x, double* grf);
 /* At an impact: the observer is reset (restarts at the next tick), the hold ends. */
 void rabbit_wi_low_level_impact(rabbit_walk* w);
 

@@ -224,11 +224,14 @@ static int tick(rabbit_walk* w, double h, long n_steps, int* stop, int* closed,
 
 /* ---- rabbit_walk_run */
 
-/* The applied torque at the tick start (the monitor again when it changed). */
+/* The applied torque at the tick start, and the monitor again when it changed: only its
+ * reaction when the state did not change and the plant is the controller's model. */
 static int filter_now(rabbit_walk* w) {
   rabbit_walk_data* d = &w->data;
   int rc, changed;
   if ((rc = rabbit_wi_low_level_torque(w, d->x, &changed)) != 0 || !changed) return rc;
+  if (changed == RABBIT_WI_CHANGED_TORQUE && !w->model.has_plant)
+    return rabbit_wi_held_reaction(w, d->x, d->mon.grf);
   return rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon);
 }
 

@@ -102,13 +102,15 @@ static void set_monitor_res(rabbit_walk* w, int first, rabbit_walk_monitor* m) {
 int rabbit_wi_integrate(rabbit_walk* w, const double* x, const double* beta,
                         const double* dbeta, double h, double* x_next, double* beta_next,
                         rabbit_walk_monitor* m) {
+  static const double no_hold[RABBIT_NU] = {0.0, 0.0, 0.0, 0.0}; /* read-only */
   const double n = (double)w->model.cfg.substeps; /* the step's n input is a double */
   const int one = w->model.cfg.substeps == 1; /* step1: no n input nor n_used output */
-  if (w->model.has_plant || w->data.holding) /* another model, or a held correction */
-    return plant_step(w, x, beta, dbeta, h, x_next, beta_next, m);
+  const double* hold = w->data.holding ? w->data.u_hold : no_hold;
+  if (w->model.has_plant) return plant_step(w, x, beta, dbeta, h, x_next, beta_next, m);
   set_ctl_args(w, x, beta, dbeta);
   w->work.arg[RABBIT_WI_CTL(STEP_ARG_DT)] = &h;
   w->work.arg[RABBIT_WI_CTL(STEP_ARG_N)] = &n;
+  w->work.arg[one ? RABBIT_WI_CTL(STEP1_ARG_U_HOLD) : RABBIT_WI_CTL(STEP_ARG_U_HOLD)] = hold;
   rabbit_wi_clear_res(w, RABBIT_WI_CTL(STEP_N_OUT));
   w->work.res[RABBIT_WI_CTL(STEP_RES_X_NEXT)] = x_next;
   w->work.res[RABBIT_WI_CTL(STEP_RES_BETA_NEXT)] = beta_next;

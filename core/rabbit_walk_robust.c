@@ -109,7 +109,7 @@ int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed) {
   if (w->model.cfg.torque_filter && st != RABBIT_TF_INACTIVE) {
     /* anti-windup: the integrated u restarts from the applied torque */
     for (i = 0; i < RABBIT_NU; ++i) x[10 + i] = u[i] + d->dhat[i];
-    *changed = 1;
+    *changed = RABBIT_WI_CHANGED_X;
   }
   rabbit_wi_applied_torque(&w->model, x + 10, c);
   d->holding = 0;
@@ -117,9 +117,23 @@ int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed) {
     d->u_hold[i] = u[i] - c[i]; /* held: the plant gets clip(clip(u(t)) + u_hold) */
     d->holding |= d->u_hold[i] != 0.0;
   }
-  *changed |= d->holding;
+  if (d->holding) *changed |= RABBIT_WI_CHANGED_TORQUE;
   memcpy(d->u_applied, u, sizeof u);
   input_map(u, d->obs_Bu);
+  return 0;
+}
+
+int rabbit_wi_held_reaction(rabbit_walk* w, const double* x, double* grf) {
+  const rabbit_walk_data* d = &w->data;
+  double F0[2], Fu[2 * RABBIT_NU];
+  int i, rc;
+  if ((rc = reaction_affine(w, x, d->tau, F0, Fu)) != 0) return rc;
+  grf[0] = F0[0];
+  grf[1] = F0[1];
+  for (i = 0; i < RABBIT_NU; ++i) {
+    grf[0] += Fu[2 * i] * d->u_applied[i];
+    grf[1] += Fu[2 * i + 1] * d->u_applied[i];
+  }
   return 0;
 }
 

@@ -171,7 +171,9 @@ class HybridSimulator:
     def integrate(self, x, beta, dbeta, tau_dist, duration: float, substeps: int | None = None):
         """One C call: (x, beta, monitor) at t + duration, RK4 with h = duration / substeps."""
         n = self.options.substeps if substeps is None else substeps
-        out = self._step(x, beta, dbeta, self._gains, tau_dist, self._opts, duration, n)
+        out = self._step(
+            x, beta, dbeta, self._gains, tau_dist, self._opts, duration, n, np.zeros(4)
+        )
         x_next, beta_next = named(self._step, out, "x_next", "beta_next")
         return x_next, beta_next, _monitor_of(self._step, out)
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +22,31 @@ from scipy.interpolate import CubicSpline
 
 from rabbit.gait.spline import natural_cubic_spline
 
-KERNELS = ("Prescott", "SkylakeX")
-"""Two OpenBLAS kernels other than this machine's Haswell (the oldest x86-64 one and AVX-512)."""
+
+def _cpu_flags() -> set[str]:
+    """The processor's feature flags (Linux /proc/cpuinfo; empty elsewhere)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    for line in text.splitlines():
+        if line.startswith("flags"):
+            return set(line.split(":", 1)[1].split())
+    return set()
+
+
+def _kernels(flags: set[str]) -> tuple[str, ...]:
+    """The oldest x86-64 kernel (SSE3) and the widest one this processor can run: a kernel
+    it cannot run dies with SIGILL (SkylakeX's AVX-512 on an AMD EPYC without it)."""
+    if "avx512f" in flags:
+        return ("Prescott", "SkylakeX")
+    if "avx2" in flags:
+        return ("Prescott", "Haswell")
+    return ("Prescott",)
+
+
+KERNELS = _kernels(_cpu_flags())
+"""OpenBLAS kernels to force, as different from each other as this processor allows."""
 
 
 def _env(kernel: str | None) -> dict:
@@ -66,7 +90,7 @@ def test_paper_step_is_the_same_under_two_kernels(tmp_path):
     """The configuration handed to the C core (the exported run file: family spline, reachable
     range, gains) and the steps it walks are identical, byte for byte."""
     steps_a, config_a = _paper_step(tmp_path, KERNELS[0])
-    steps_b, config_b = _paper_step(tmp_path, KERNELS[1])
+    steps_b, config_b = _paper_step(tmp_path, KERNELS[1] if len(KERNELS) > 1 else None)
     assert config_a == config_b
     assert steps_a == steps_b
 
