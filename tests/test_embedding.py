@@ -295,6 +295,6 @@ def test_c_reports_bad_input(build, tmp_path):
     assert proc.returncode == 2 and "bad or too many values" in proc.stderr
     bad.write_text("steps 3\ndt -1\n")
     proc = _run([str(build.program("walker")), str(bad)])
-    assert proc.returncode == 2 and "dt must be > 0" in proc.stderr
+    assert proc.returncode == 2 and "dt must be in [1e-6, 0.1] s" in proc.stderr
     proc = _run([str(build.program("walker"))])
     assert proc.returncode == 2 and "usage" in proc.stderr

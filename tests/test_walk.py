@@ -85,7 +85,7 @@ def test_config_fields_are_named_and_checked(core):
 def test_bad_configuration_is_refused_with_its_reason(core, family):
     cfg = _config(core, family)
     cfg["dt"] = -1.0
-    with pytest.raises(WalkError, match="dt must be > 0"):
+    with pytest.raises(WalkError, match=r"dt must be in \[1e-6, 0.1\] s"):
         Walker(family.library, cfg)
     cfg = _config(core, family)
     cfg["M"] = 4
