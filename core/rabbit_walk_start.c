@@ -1,6 +1,8 @@
 /* rabbit_walk_start.c -- a walker's start and state: rabbit_walk_init (validate, bind, the
  * model's derived values, the start on the periodic orbit), rabbit_walk_set_state, and the
  * getters and the external command. */
+#include <limits.h>
+
 #include "rabbit_walk_internal.h"
 
 /* Post-impact state on the periodic HZD orbit of beta: q+ = (theta+, beta_0),
@@ -44,6 +46,7 @@ static int orbit_start(rabbit_walk* w, const double* beta, double* x) {
 /* The model: cfg validated, the functions of degree M, the derived sizes and gains. */
 static int init_model(rabbit_walk* w, const rabbit_walk_config* cfg) {
   rabbit_walk_model* m = &w->model;
+  double every;
   int rc;
   m->cfg = *cfg;
   m->M = cfg->M;
@@ -59,8 +62,8 @@ static int init_model(rabbit_walk* w, const rabbit_walk_config* cfg) {
   memcpy(m->gains, cfg->gains, sizeof m->gains);
   m->opts[0] = cfg->eps;
   m->opts[1] = cfg->torque_limit > 0.0 ? cfg->torque_limit : 0.0;
-  m->every = (int)floor(cfg->update_period / cfg->dt + 0.5);
-  if (m->every < 1) m->every = 1;
+  every = floor(cfg->update_period / cfg->dt + 0.5); /* clamped before the cast: no UB */
+  m->every = every < 1.0 ? 1 : every > INT_MAX ? INT_MAX : (int)every;
   m->period = m->every * cfg->dt;
   m->alpha_nom[0] = cfg->alpha1;
   m->alpha_nom[1] = cfg->alpha2;
