@@ -2,9 +2,14 @@
 #include "run_file.h"
 
 #include <ctype.h>
+#include <errno.h>
+#include <limits.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+
+#define RUN_FILE_MAX_BYTES (64L << 20) /* far beyond any exported run (about 20 kB) */
 
 static int parse_value(const char* s, double* v) {
   char* end;
@@ -46,8 +51,9 @@ static int find_field(const char* name, rabbit_walk_config* cfg, rabbit_walk_sce
 /* Store v as element k of a field of type `type` at p; 0 if v does not fit the type. */
 static int store(char* p, int type, long k, double v) {
   if (type == RABBIT_WALK_INT) {
-    const int i = (int)v;
-    if ((double)i != v) return 0;
+    int i;
+    if (!(v >= INT_MIN && v <= INT_MAX) || v != floor(v)) return 0; /* NaN too: no UB cast */
+    i = (int)v;
     memcpy(p + k * (long)sizeof(int), &i, sizeof i);
     return 1;
   }
@@ -55,34 +61,80 @@ static int store(char* p, int type, long k, double v) {
   return 1;
 }
 
-static char* read_all(const char* path) {
-  FILE* in = fopen(path, "rb");
-  char* buf;
-  long n;
-  if (!in) return NULL;
-  if (fseek(in, 0, SEEK_END) != 0 || (n = ftell(in)) < 0 || fseek(in, 0, SEEK_SET) != 0) {
-    fclose(in);
+/* The whole file in a NUL-terminated buffer (*n bytes before the NUL), read in chunks: no
+ * ftell, which gives nonsense for a directory or a pipe. NULL with a message in err. */
+static char* read_all(const char* path, size_t* n, char* err, size_t err_size) {
+  FILE* in;
+  char *buf = NULL, *grown;
+  size_t cap = 0, got;
+  errno = 0;
+  in = fopen(path, "rb");
+  if (!in) {
+    snprintf(err, err_size, "%s: cannot open it (%s)", path, errno ? strerror(errno) : "?");
     return NULL;
   }
-  buf = malloc((size_t)n + 1);
-  if (buf && fread(buf, 1, (size_t)n, in) != (size_t)n) {
-    free(buf);
-    buf = NULL;
+  *n = 0;
+  for (;;) {
+    if (*n + 1 >= cap) {
+      cap = cap ? 2 * cap : 65536;
+      if (cap > RUN_FILE_MAX_BYTES || !(grown = realloc(buf, cap))) {
+        snprintf(err, err_size, "%s: larger than %ld MB: not a run file", path,
+                 RUN_FILE_MAX_BYTES >> 20);
+        break;
+      }
+      buf = grown;
+    }
+    errno = 0;
+    got = fread(buf + *n, 1, cap - 1 - *n, in);
+    *n += got;
+    if (got > 0) continue;
+    if (ferror(in)) {
+      snprintf(err, err_size, "%s: cannot read it (%s)", path,
+               errno ? strerror(errno) : "read error");
+      break;
+    }
+    buf[*n] = '\0';
+    fclose(in);
+    return buf;
   }
-  if (buf) buf[n] = '\0';
+  free(buf);
   fclose(in);
-  return buf;
+  return NULL;
+}
+
+/* The value of `steps`: a whole number from 1 to RUN_FILE_MAX_STEPS. */
+static int steps_value(double v, long* steps) {
+  if (!(v >= 1 && v <= RUN_FILE_MAX_STEPS) || v != floor(v)) return 0;
+  *steps = (long)v;
+  return 1;
+}
+
+/* Frees text, writes the message (printf format) into err and returns -1. */
+static int fail(char* text, char* err, size_t err_size, const char* format, ...) {
+  va_list ap;
+  va_start(ap, format);
+  vsnprintf(err, err_size, format, ap);
+  va_end(ap);
+  free(text);
+  return -1;
+}
+
+static void keep_comment(const char* line, char* comments, size_t size, size_t* used) {
+  size_t n = strlen(line);
+  if (*used + n + 2 < size) {
+    memcpy(comments + *used, line, n);
+    *used += n;
+    comments[(*used)++] = '\n';
+    comments[*used] = '\0';
+  }
 }
 
 int run_file_read(const char* path, rabbit_walk_config* cfg, rabbit_walk_scenario* sc,
                   long* steps, char* comments, size_t size, char* err, size_t err_size) {
-  char *text = read_all(path), *line, *next, *tok, *save, *base = NULL;
-  size_t used = 0;
+  char *text, *line, *next, *tok, *save, *base = NULL;
+  size_t used = 0, n = 0;
   int lineno = 0;
-  if (!text) {
-    snprintf(err, err_size, "%s: cannot read the file", path);
-    return -1;
-  }
+  if (!(text = read_all(path, &n, err, err_size))) return -1;
   rabbit_walk_default_config(cfg);
   rabbit_walk_scenario_default(sc);
   *steps = -1;
@@ -97,32 +149,21 @@ int run_file_read(const char* path, rabbit_walk_config* cfg, rabbit_walk_scenari
     while (isspace((unsigned char)*line)) ++line;
     if (*line == '\0') continue;
     if (*line == '#') {
-      size_t n = strlen(line);
-      if (used + n + 2 < size) {
-        memcpy(comments + used, line, n);
-        used += n;
-        comments[used++] = '\n';
-        comments[used] = '\0';
-      }
+      keep_comment(line, comments, size, &used);
       continue;
     }
     save = line;
     while (*save && !isspace((unsigned char)*save)) ++save;
-    if ((size_t)(save - line) >= sizeof name) {
-      snprintf(err, err_size, "%s:%d: field name too long", path, lineno);
-      free(text);
-      return -1;
-    }
+    if ((size_t)(save - line) >= sizeof name)
+      return fail(text, err, err_size, "%s:%d: field name too long", path, lineno);
     memcpy(name, line, (size_t)(save - line));
     name[save - line] = '\0';
     if (strcmp(name, "steps") == 0) {
       offset = -1;
       length = 1;
     } else if (!find_field(name, cfg, sc, &base, &offset, &length, &type)) {
-      snprintf(err, err_size, "%s:%d: unknown field '%s' (from another version?)", path, lineno,
-               name);
-      free(text);
-      return -1;
+      return fail(text, err, err_size, "%s:%d: unknown field '%s' (from another version?)", path,
+                  lineno, name);
     }
     for (tok = save; *tok;) {
       char* start;
@@ -132,13 +173,18 @@ int run_file_read(const char* path, rabbit_walk_config* cfg, rabbit_walk_scenari
       start = tok;
       while (*tok && !isspace((unsigned char)*tok)) ++tok;
       if (*tok) *tok++ = '\0';
-      if (k >= length || !parse_value(start, &v) ||
-          (offset >= 0 && !store(base + offset, type, k, v))) {
-        snprintf(err, err_size, "%s:%d: field '%s': bad or too many values", path, lineno, name);
-        free(text);
-        return -1;
-      }
-      if (offset < 0) *steps = (long)v;
+      if (k >= length)
+        return fail(text, err, err_size, "%s:%d: field '%s': too many values (%ld at most)",
+                    path, lineno, name, length);
+      if (!parse_value(start, &v))
+        return fail(text, err, err_size, "%s:%d: field '%s': '%s' is not a number", path,
+                    lineno, name, start);
+      if (offset >= 0 && !store(base + offset, type, k, v))
+        return fail(text, err, err_size, "%s:%d: field '%s': '%s' is not an int", path,
+                    lineno, name, start);
+      if (offset < 0 && !steps_value(v, steps))
+        return fail(text, err, err_size, "%s:%d: steps must be a whole number from 1 to %.0f, "
+                    "not '%s'", path, lineno, RUN_FILE_MAX_STEPS, start);
       ++k;
     }
   }

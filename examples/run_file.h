@@ -14,9 +14,11 @@
 #include "rabbit_walk.h"
 #include "rabbit_walk_scenario.h"
 
+#define RUN_FILE_MAX_STEPS 1e9 /* the largest `steps` (a step's index is an int) */
+
 /* Fills cfg and sc (starting from rabbit_walk_default_config, rabbit_walk_scenario_default)
  * and *steps; comment lines are kept in comments (up to size bytes, NUL-terminated).
- * Returns 0, or -1 with a message in err. */
+ * Returns 0, or -1 with a one-line message in err (what is wrong and what to do). */
 int run_file_read(const char* path, rabbit_walk_config* cfg, rabbit_walk_scenario* sc,
                   long* steps, char* comments, size_t size, char* err, size_t err_size);
 

@@ -286,15 +286,29 @@ def test_timing_reports_a_real_time_factor(build):
 
 
 def test_c_reports_bad_input(build, tmp_path):
+    """Bad input: exit 2 and one line that names the problem (examples/run_file.c)."""
     bad = tmp_path / "bad.run"
-    bad.write_text("steps 3\nno_such_field 1\n")
-    proc = _run([str(build.program("walker")), str(bad)])
-    assert proc.returncode == 2 and "unknown field 'no_such_field'" in proc.stderr
-    bad.write_text("steps 3\ndt 0.001 0.002\n")
-    proc = _run([str(build.program("walker")), str(bad)])
-    assert proc.returncode == 2 and "bad or too many values" in proc.stderr
-    bad.write_text("steps 3\ndt -1\n")
-    proc = _run([str(build.program("walker")), str(bad)])
-    assert proc.returncode == 2 and "dt must be in [1e-6, 0.1] s" in proc.stderr
+    cases = {
+        "steps 3\nno_such_field 1\n": "unknown field 'no_such_field'",
+        "steps 3\ndt 0.001 0.002\n": "field 'dt': too many values (1 at most)",
+        "steps 3\ndt abc\n": "field 'dt': 'abc' is not a number",
+        "steps 3\nrecord 1e300\n": "field 'record': '1e300' is not an int",
+        "steps 3\nsubsteps nan\n": "field 'substeps': 'nan' is not an int",
+        "steps 3\ndt -1\n": "dt must be in [1e-6, 0.1] s",
+        "dt 0.001\n": "no 'steps N' line",
+    }
+    for value in ("1e300", "nan", "-5", "2.5", "0", "inf"):
+        cases[f"steps {value}\n"] = (
+            f"steps must be a whole number from 1 to 1000000000, not '{value}'"
+        )
+    for text, message in cases.items():
+        bad.write_text(text)
+        proc = _run([str(build.program("walker")), str(bad)])
+        assert proc.returncode == 2 and message in proc.stderr, (text, proc.stderr)
+        assert len(proc.stderr.splitlines()) == 1 and not proc.stdout, text
+    folder = tmp_path / "folder.run"  # once malloc(0x8000000000000000) from ftell
+    folder.mkdir()
+    proc = _run([str(build.program("walker")), str(folder)])
+    assert proc.returncode == 2 and proc.stderr.strip().endswith("cannot read it (Is a directory)")
     proc = _run([str(build.program("walker"))])
     assert proc.returncode == 2 and "usage" in proc.stderr
