@@ -102,6 +102,66 @@ static char* read_all(const char* path, size_t* n, char* err, size_t err_size) {
   return NULL;
 }
 
+/* CRC-32 (IEEE 802.3, as zlib.crc32) of n bytes. */
+static unsigned long crc32_of(const char* p, size_t n) {
+  unsigned long crc = 0xFFFFFFFFUL;
+  size_t i;
+  int b;
+  for (i = 0; i < n; ++i) {
+    crc ^= (unsigned char)p[i];
+    for (b = 0; b < 8; ++b) crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1UL)));
+  }
+  return crc ^ 0xFFFFFFFFUL;
+}
+
+#define REEXPORT "re-export it (python -m rabbit.simulate ... --export-c FILE)"
+
+/* The last line must be `end LINES CRC32`: the number of lines before it and the CRC-32 (8
+ * hex digits) of every byte before it. Cuts the text at the end line; 0, or -1 with err. */
+static int check_end(const char* path, char* text, size_t n, char* err, size_t err_size) {
+  char *last, *end;
+  long lines = 0, want;
+  unsigned long crc, want_crc;
+  size_t body, i;
+  if (n == 0 || text[n - 1] != '\n') last = NULL;
+  else {
+    for (body = n - 1; body > 0 && text[body - 1] != '\n'; --body) {
+    }
+    last = text + body;
+  }
+  if (!last || strncmp(last, "end ", 4) != 0) {
+    snprintf(err, err_size,
+             "%s: no 'end' line at the end: the file is cut short, has text appended, or is "
+             "from a rabbit before run files were sealed; " REEXPORT, path);
+    return -1;
+  }
+  errno = 0;
+  want = strtol(last + 4, &end, 10);
+  for (i = 1; i <= 8 && *end == ' '; ++i) /* exactly 8 hex digits after one space */
+    if (!isxdigit((unsigned char)end[i])) break;
+  want_crc = i == 9 ? strtoul(end + 1, &end, 16) : 0;
+  if (errno || want < 0 || i != 9 || *end != '\n') {
+    snprintf(err, err_size, "%s: a bad 'end' line (want 'end LINES CRC32'); " REEXPORT, path);
+    return -1;
+  }
+  body = (size_t)(last - text);
+  for (i = 0; i < body; ++i) lines += text[i] == '\n';
+  crc = crc32_of(text, body);
+  if (lines != want) {
+    snprintf(err, err_size, "%s: %ld lines before its 'end' line, %ld when written: lines "
+             "were cut, deleted or added; " REEXPORT, path, lines, want);
+    return -1;
+  }
+  if (crc != want_crc) {
+    snprintf(err, err_size, "%s: checksum %08lx, %08lx when written: the file was edited or "
+             "damaged; " REEXPORT ", or reseal a deliberate edit (rabbit.walk_config.seal)",
+             path, crc, want_crc);
+    return -1;
+  }
+  *last = '\0';
+  return 0;
+}
+
 /* The value of `steps`: a whole number from 1 to RUN_FILE_MAX_STEPS. */
 static int steps_value(double v, long* steps) {
   if (!(v >= 1 && v <= RUN_FILE_MAX_STEPS) || v != floor(v)) return 0;
@@ -135,6 +195,10 @@ int run_file_read(const char* path, rabbit_walk_config* cfg, rabbit_walk_scenari
   size_t used = 0, n = 0;
   int lineno = 0;
   if (!(text = read_all(path, &n, err, err_size))) return -1;
+  if (check_end(path, text, n, err, err_size) != 0) {
+    free(text);
+    return -1;
+  }
   rabbit_walk_default_config(cfg);
   rabbit_walk_scenario_default(sc);
   *steps = -1;

@@ -4,7 +4,11 @@
  * rabbit_walk_config and of the scenario driver's rabbit_walk_scenario, `name v1 v2 ...`,
  * with the values written exactly (integers; doubles with 17 significant digits, inf, nan).
  * Field names, offsets, lengths and types come from the C core itself (rabbit_walk_fields),
- * so this reader knows no layout of its own.
+ * so this reader knows no layout of its own. The last line, `end LINES CRC32`, seals the file:
+ * the number of lines before it and the CRC-32 (zlib's, 8 hex digits) of every byte before
+ * it. A file without it (cut short, or written before run files were sealed), or whose count
+ * or checksum differs (lines deleted, duplicated, edited), is refused: re-export it. A program
+ * that edits a run file reseals it with rabbit.walk_config.seal.
  */
 #ifndef RUN_FILE_H
 #define RUN_FILE_H

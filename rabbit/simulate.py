@@ -280,8 +280,9 @@ def _write_partial(res: RunResults, out: Path, extra: dict) -> Path:
 
 
 def _export(cfg, sc: Scenario, g, n_steps: int, path) -> None:
-    """The run's configuration for examples/walker.c (rabbit.walk_config.export_text),
-    whose library must be built from the model's generated C (named in the header)."""
+    """The run's configuration for examples/walker.c (rabbit.walk_config.export_text, sealed
+    with its end line by walk_config.seal), whose library must be built from the model's
+    generated C (named in the header)."""
     p = g.library.params
     text = walk_config.export_text(
         cfg,
@@ -293,7 +294,7 @@ def _export(cfg, sc: Scenario, g, n_steps: int, path) -> None:
         ],
     )
     try:
-        Path(path).write_text(f"steps {n_steps}\n" + text)
+        Path(path).write_text(walk_config.seal(f"steps {n_steps}\n" + text))
     except OSError as exc:
         raise InputError(f"--export-c {path}: cannot write ({exc.strerror})") from None
 

@@ -9,6 +9,7 @@ very same configuration.
 from __future__ import annotations
 
 import math
+import zlib
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -211,6 +212,19 @@ def export_text(cfg: Config, header: list[str]) -> str:
                 values = values[: 2 * struct["demand_n_changes"]]
             lines.append(" ".join([name, *(_exact(v) for v in values.tolist())]))
     return "\n".join(lines) + "\n"
+
+
+def seal(text: str) -> str:
+    """`text` (whole lines) with the end line examples/run_file.c requires: `end LINES
+    CRC32`, the number of lines before it and zlib's CRC-32 (8 hex digits) of their bytes
+    (UTF-8). The C reader refuses a run file without it, or whose count or checksum differs:
+    a file cut short, or with lines deleted, duplicated or edited. A program that edits a run
+    file on purpose reseals it with this (after dropping the old end line)."""
+    if text and not text.endswith("\n"):
+        text += "\n"
+    data = text.encode()
+    lines = data.count(b"\n")
+    return f"{text}end {lines} {zlib.crc32(data):08x}\n"
 
 
 def _exact(v: int | float) -> str:

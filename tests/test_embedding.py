@@ -15,6 +15,7 @@ import json
 import re
 import shutil
 import subprocess
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +23,7 @@ import numpy as np
 import pytest
 from conftest import GENERATED_DIR, REPO_ROOT, requires_gcc
 
+from rabbit import walk_config
 from rabbit._library import load_library
 from rabbit.hybrid import PAPER_GAINS, HybridOptions
 from rabbit.simulate import simulate
@@ -255,7 +257,8 @@ def test_live_demand_in_c_equals_python(build):
     follows the demand."""
     path = build.root / "live.run"
     text = build.run_file("paper-step").read_text().splitlines()
-    path.write_text("\n".join(f"steps {LIVE_STEPS}" if t.startswith("steps ") else t for t in text))
+    text = [f"steps {LIVE_STEPS}" if t.startswith("steps ") else t for t in text[:-1]]
+    path.write_text(walk_config.seal("\n".join(text)))  # an edit on purpose: resealed
     table = "".join(f"{t!r} {v!r} {dv!r}\n" for t, v, dv in DEMAND_TABLE)
     proc = _run([str(build.program("live_demand")), str(path)], input=table)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -302,7 +305,7 @@ def test_c_reports_bad_input(build, tmp_path):
             f"steps must be a whole number from 1 to 1000000000, not '{value}'"
         )
     for text, message in cases.items():
-        bad.write_text(text)
+        bad.write_text(walk_config.seal(text))
         proc = _run([str(build.program("walker")), str(bad)])
         assert proc.returncode == 2 and message in proc.stderr, (text, proc.stderr)
         assert len(proc.stderr.splitlines()) == 1 and not proc.stdout, text
@@ -312,3 +315,33 @@ def test_c_reports_bad_input(build, tmp_path):
     assert proc.returncode == 2 and proc.stderr.strip().endswith("cannot read it (Is a directory)")
     proc = _run([str(build.program("walker"))])
     assert proc.returncode == 2 and "usage" in proc.stderr
+
+
+def test_c_refuses_a_damaged_or_unsealed_run_file(build, tmp_path):
+    """The end line (`end LINES CRC32`, rabbit.walk_config.seal): a run file cut short (it
+    once walked a different run with exit 0), with a line deleted, duplicated or edited, with
+    text appended, or from before run files were sealed, is refused with exit 2 and one line
+    that says to re-export it."""
+    text = build.run_file("paper-step").read_text()
+    lines = text.splitlines(keepends=True)
+    assert lines[-1] == f"end {len(lines) - 1} {zlib.crc32(''.join(lines[:-1]).encode()):08x}\n"
+    cut = "no 'end' line at the end: the file is cut short"
+    cases = {
+        "".join(lines[:40]): cut,
+        text[: len(text) // 2]: cut,
+        "".join(lines[:-1]): cut,  # as written before the seal
+        text + "dt 0.5\n": cut,
+        "".join(lines[:30] + lines[31:]): f"{len(lines) - 2} lines before its 'end' line",
+        "".join(lines[:30] + lines[29:]): f"{len(lines)} lines before its 'end' line",
+        text.replace("\ndt 0.001\n", "\ndt 0.002\n"): "the file was edited or damaged",
+        "".join(lines[:-1]) + lines[-1].replace(" ", "  "): "a bad 'end' line",
+        "".join(lines[:-1]) + lines[-1][:-2] + "\n": "a bad 'end' line",
+    }
+    bad = tmp_path / "bad.run"
+    for content, message in cases.items():
+        assert content != text
+        bad.write_text(content)
+        proc = _run([str(build.program("walker")), str(bad)])
+        assert proc.returncode == 2 and message in proc.stderr, (message, proc.stderr)
+        assert len(proc.stderr.splitlines()) == 1 and "re-export it" in proc.stderr
+        assert not proc.stdout
