@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= out
 
-.PHONY: setup lock generate test lint format demo gaits bench docs clean
+.PHONY: setup lock generate test lint format demo gaits bench docs clean sanitize sanitize-build
 
 setup: $(STAMP)
 
@@ -48,6 +48,24 @@ lint: setup
 format: setup
 	$(BIN)/ruff format codegen rabbit tests bench
 	$(BIN)/ruff check --fix codegen rabbit tests bench
+
+# ASan + UBSan build of the C core (core/*.c), the generated kernels (generated/*.c) and the
+# examples in $(SANITIZE_DIR), then the checks of tests/c_checks.py on it: paper-step and
+# paper-disturbance (every step == steps.csv of the Python run), the bad run files (exit 2,
+# one line) and a run-file fuzz; any sanitizer report fails. -O0: the generated kernels
+# compile in seconds. float-cast-overflow is not part of -fsanitize=undefined in gcc.
+SANITIZE_DIR ?= build/sanitize
+SANITIZE_FLAGS := -fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all \
+	-fno-omit-frame-pointer
+FUZZ_CASES ?= 400
+FUZZ_SECONDS ?= 30
+
+sanitize-build:
+	$(MAKE) -C examples -j2 BIN=$(abspath $(SANITIZE_DIR)) LIBBUILD=$(abspath $(SANITIZE_DIR))/lib \
+		CFLAGS='-O0 -std=c99 -Wall -Wextra -pedantic -Werror $(SANITIZE_FLAGS)'
+
+sanitize: setup sanitize-build
+	$(BIN)/python tests/c_checks.py $(SANITIZE_DIR) --fuzz-cases $(FUZZ_CASES) --fuzz-seconds $(FUZZ_SECONDS)
 
 gaits: setup
 	$(BIN)/python -m rabbit.gait optimize --gait all

@@ -4,6 +4,7 @@
 #   make RABBIT=DIR           the generated code elsewhere (a copy of generated/)
 #   make CORE=DIR             the closed-loop core elsewhere (a copy of core/)
 #   make CFLAGS='-O2 -g'      other flags (passed on to the library build too)
+#   make LIBBUILD=DIR BIN=DIR the library's objects and the programs elsewhere (make sanitize)
 #
 #   build/walker RUN_FILE               the closed loop of a scenario, one line a step
 #   build/two_walkers RUN_A RUN_B       two walkers interleaved == each alone
@@ -16,7 +17,8 @@ CC ?= cc
 CFLAGS ?= -O2 -std=c99 -Wall -Wextra -pedantic
 RABBIT ?= ../generated
 CORE ?= ../core
-LIBRABBIT ?= $(RABBIT)/build/librabbit.a
+LIBBUILD ?= $(RABBIT)/build
+LIBRABBIT := $(LIBBUILD)/librabbit.a
 BIN ?= build
 
 PROGRAMS := walker two_walkers timing live_demand
@@ -26,7 +28,7 @@ PROGRAMS := walker two_walkers timing live_demand
 all: $(PROGRAMS:%=$(BIN)/%)
 
 $(LIBRABBIT): FORCE
-	$(MAKE) -C $(RABBIT) static CORE=$(abspath $(CORE))
+	$(MAKE) -C $(RABBIT) static CORE=$(abspath $(CORE)) BUILD=$(abspath $(LIBBUILD))
 
 $(BIN):
 	mkdir -p $(BIN)
