@@ -6,6 +6,8 @@ worker, so the study sorts them by trial index afterwards.
 The pool uses the "spawn" start method (fresh interpreters: no state inherited from the
 parent); its workers ignore Ctrl-C, which the parent handles, and die with it (Linux:
 PR_SET_PDEATHSIG); a stopped study terminates them instead of waiting for their trials.
+On Dask, as on the pool, a few trials per worker thread are in flight at a time (not all of
+them at once), and a trial lost with a dying worker is resubmitted (its row is the same).
 Every worker process, of the pool or of Dask, loads the gait family, knob map, reachable
 range and C core on its first trial and keeps them (the kind's `warm`, once per process; caches in
 rabbit.study.closed_loop).
@@ -13,6 +15,7 @@ rabbit.study.closed_loop).
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import uuid
@@ -23,6 +26,8 @@ from typing import Any
 from .. import _signals
 from .._cli import InputError
 from .kinds import init_worker, run_trial
+
+log = logging.getLogger("rabbit")
 
 
 def stop_workers(ex: ProcessPoolExecutor) -> None:
@@ -88,6 +93,19 @@ POLL = 0.25
 """[s] How often the pool's parent checks for a signal while it waits for trials."""
 
 
+RESUBMIT = 3
+"""How often a trial lost with its Dask worker is resubmitted before the study fails."""
+
+
+def _lost(future) -> bool:
+    """Whether a finished Dask future lost its trial with a worker (not a trial's error)."""
+    from distributed.scheduler import KilledWorker
+
+    if future.status == "lost":
+        return True
+    return future.status == "error" and isinstance(future.exception(), KilledWorker)
+
+
 CONNECT_TIMEOUT = 10.0
 """[s] A --scheduler address must answer Dask's handshake within this time (a port that
 accepts and says nothing, or another service, would otherwise hang the client for ever)."""
@@ -150,12 +168,15 @@ class Dask:
                 "(dask scheduler; dask worker ADDRESS) or check the address"
             ) from None
 
-    def describe(self) -> dict:
+    def _workers(self) -> dict:
         try:  # n_workers: newer distributed lists only 5 workers by default
             info = self.client.scheduler_info(n_workers=-1)
         except TypeError:
             info = self.client.scheduler_info()
-        workers = info.get("workers", {})
+        return info.get("workers", {})
+
+    def describe(self) -> dict:
+        workers = self._workers()
         return {
             "type": "dask",
             "scheduler": self.address,
@@ -164,20 +185,48 @@ class Dask:
         }
 
     def rows(self, module: str, params: Any, seed: int, indices: list[int]) -> Iterator[dict]:
+        """The rows as they complete, with at most IN_FLIGHT trials per worker thread
+        submitted at a time (as the pool). A trial lost with its worker (the scheduler gave
+        up on it: KilledWorker) is resubmitted, up to RESUBMIT times; its row is the same,
+        since a row depends on (params, index, seed) alone. `self.lost` counts them."""
         from distributed import as_completed as dask_completed
 
         token = uuid.uuid4().hex[:12]
-        futures = [
-            self.client.submit(
-                run_trial, module, params, i, seed, key=f"rabbit-study-{token}-{i}", pure=False
-            )
-            for i in indices
-        ]
+        threads = sum(int(w.get("nthreads", 0)) for w in self._workers().values())
+        limit = IN_FLIGHT * max(1, threads)
+        todo, tries, pending = iter(indices), {}, {}
+        self.lost = 0
+
+        def submit(i: int):
+            tries[i] = tries.get(i, 0) + 1
+            key = f"rabbit-study-{token}-{i}-{tries[i]}"
+            future = self.client.submit(run_trial, module, params, i, seed, key=key, pure=False)
+            pending[future] = i
+            return future
+
+        def top_up(done) -> None:
+            while len(pending) < limit and (i := next(todo, None)) is not None:
+                done.add(submit(i))
+
+        done = dask_completed([], loop=self.client.loop)
         try:
-            for future in dask_completed(futures, loop=self.client.loop):
-                yield future.result()
+            top_up(done)
+            for future in done:
+                i = pending.pop(future)
+                if _lost(future):
+                    if tries[i] > RESUBMIT:
+                        raise RuntimeError(
+                            f"trial {i} was lost with its worker {tries[i]} times; "
+                            "check the cluster's workers (memory, crashes)"
+                        )
+                    self.lost += 1
+                    log.warning("trial %d lost with its Dask worker; resubmitted", i)
+                    done.add(submit(i))
+                    continue
+                top_up(done)
+                yield future.result()  # a trial's own exception is raised here
         finally:
-            self.client.cancel(futures)
+            self.client.cancel(list(pending))
 
     def close(self) -> None:
         self.client.close()
