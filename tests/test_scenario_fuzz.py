@@ -134,3 +134,16 @@ def test_scenario_value_fuzz(tmp_path):
     print(f"scenario fuzz: {cases} cases in {seconds:.1f} s, exit status counts {counts}")
     assert not failures, failures[:5]
     assert cases >= 50 and counts.get(2, 0) > 0
+
+
+def test_a_sine_run_that_falls_in_its_first_step_is_a_result(tmp_path):
+    """Found by the fuzz: a sine demand whose run fell before its first impact (here a
+    torque limit of 1e-308 N m) was an internal error (max() of no step rows); it is a
+    complete result of no segments, exit 1."""
+    path, out = tmp_path / "s.toml", tmp_path / "o"
+    doc = tomllib.loads((SCENARIOS_DIR / "paper-disturbance.toml").read_text())
+    path.write_text(_toml({**doc, "steps": STEPS, "plant": {"torque_limit": 1e-308}}))
+    rc, stderr = _run(["--scenario", str(path), "--out", str(out), "--no-figures", "--quiet"])
+    assert rc == 1 and "internal error" not in stderr, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fell"] and summary["steps_completed"] == 0 and summary["segments"] == []

@@ -45,7 +45,7 @@ class RunResults:
 def _segments(res: RunResults) -> list[tuple[int, int]]:
     n = len(res.steps)
     if res.demand_kind != "steps":
-        return [(0, n)]
+        return [(0, n)] if n else []  # a fall in the first step: no segment
     cuts = [0] + [c for c, _ in res.demand_changes if 0 < c < n] + [n]
     return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
