@@ -14,6 +14,13 @@ way through T. Kinetic energy 1/2 dtheta' M dtheta = 1/2 dq' (T^-T M T^-1) dq, s
 D(q) = T^-T M T^-1 and G(q) = T^-T g_mj, with M from `mj_fullM` and g_mj = qfrc_bias at
 zero velocity (welded model). Motor ctrl = rabbit's u with leg a as stance, reversed with
 leg b.
+
+The measurements the MuJoCo plant's loop takes every tick (`rabbit_state`, `world_feet`,
+`floor_contact`) are written in operations whose result does not depend on the CPU or the
+BLAS: T theta as a running sum (`np.cumsum`, left to right), the relabeling as a reversal,
+cos and sin from the C library (`math`), |F_t| as sqrt(F_1^2 + F_2^2). The loop's C driver
+(rabbit/mujoco/c/rabbit_mj_loop.c) does the same operations in the same order, so both
+loops measure the same bits.
 """
 
 from __future__ import annotations
@@ -42,21 +49,23 @@ def _split(qpos, qvel) -> tuple[np.ndarray, np.ndarray]:
 def rabbit_state(qpos, qvel, stance: str = "a") -> tuple[np.ndarray, np.ndarray]:
     """rabbit's (q, dq) from MuJoCo's qpos, qvel (floating or welded), leg `stance` down."""
     theta, dtheta = _split(qpos, qvel)
-    a = math.pi / 2 + T_CHAIN @ theta
-    da = T_CHAIN @ dtheta
+    a = math.pi / 2 + np.cumsum(theta)  # T_CHAIN @ theta, summed in order (module doc)
+    da = np.cumsum(dtheta)
     if stance == "a":
         return a, da
     if stance == "b":
-        return REVERSE @ a, REVERSE @ da
+        return a[::-1].copy(), da[::-1].copy()
     raise ValueError(f"stance must be 'a' or 'b', got {stance!r}")
 
 
 def _e(a):
-    return np.array([-np.cos(a), np.sin(a)])
+    a = float(a)
+    return np.array([-math.cos(a), math.sin(a)])
 
 
 def _de(a, da):
-    return np.array([np.sin(a), np.cos(a)]) * da
+    a = float(a)
+    return np.array([math.sin(a), math.cos(a)]) * da
 
 
 def swing_foot_offset(q, dq, params: ModelParams) -> tuple[np.ndarray, np.ndarray]:
@@ -146,7 +155,8 @@ def floor_contact(m, d, foot: int, floor: int, force: Any = None) -> tuple[float
             continue
         mujoco.mj_contactForce(m, d, i, force)
         if force[0] > 0:
+            tangential = math.sqrt(force[1] * force[1] + force[2] * force[2])
             fn += force[0]
-            ft += math.hypot(force[1], force[2])
-            ratio = max(ratio, math.hypot(force[1], force[2]) / force[0])
+            ft += tangential
+            ratio = max(ratio, tangential / force[0])
     return fn, ft, ratio
