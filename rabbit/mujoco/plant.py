@@ -61,6 +61,15 @@ zero within some 10-30 steps (a fall "slip" or "normal_force" at the first tick 
 whereas at a 25 us step (`timestep=2.5e-5`, about 1x real time on one core) all 110 steps
 walk. The rigid engine's numbers are the reference.
 
+The loop. This module's loop is the reference. With touchdown_at = "tick" the same loop
+runs in C (`loop="auto"`, the default: rabbit/mujoco/c/rabbit_mj_loop.c, rabbit.mujoco.cloop,
+built against the mujoco wheel's libmujoco once and cached), with the same samples, steps,
+contact statistics and events bit for bit and no Python between the controller and
+mj_step; where it cannot be built (no compiler, no headers in the wheel) this loop runs and
+the run's notes say why. Contact "slip" counts slips as "report" does and ends the run as a
+fall "slip" when the stance foot has slid more than `max_slip` (0.02 m) from where it
+settled after the strike: MuJoCo's own friction decides how far it slides.
+
 The result (`MujocoOutput`, rabbit.mujoco.plant_output) has what `Walker.run` returns
 (samples, steps, fall, interrupted) plus the contact events, per-step contact statistics and
 timings.
@@ -78,25 +87,22 @@ from rabbit_codegen.params import ModelParams
 
 from .._cli import InputError
 from ..walk import Walker, WalkFall
+from . import cloop
 from .health import BAD_WARNINGS, CapturedWarnings, diverged
+from .limits import (
+    CONE_TOLERANCE,
+    CONTACT_MODES,
+    LIFT_HEIGHT,
+    LIFTOFF_GRACE,
+    MAX_SLIP,
+    NO_TORQUE_LIMIT,
+    SLIP_SPEED,
+    STRIKE_WINDOW,
+    settings,
+)
 from .mjcf import ACTUATOR_GEARS, TIMESTEP, build, require_mujoco
-from .plant_output import MujocoOutput, StepStats, strike_steps
+from .plant_output import MujocoOutput, StepStats, finish, strike_steps
 from .state import ctrl_from_u, floor_contact, mujoco_state, rabbit_state, world_feet
-
-SLIP_SPEED = 0.02
-"""[m/s] the stance foot's horizontal speed above which it slips (a held foot sphere rolls
-at 0.1 mm per radian of tibia rotation: about 0.3 mm/s)."""
-STRIKE_WINDOW = 2e-3
-"""[s] after a touchdown the new stance foot's speed and load are not judged (the strike)."""
-LIFTOFF_GRACE = 0.03
-"""[s] a swing-foot contact behind the stance foot this soon after the step start is the
-old stance foot lifting off, not a scuff."""
-LIFT_HEIGHT = 1e-3
-"""[m] the stance foot this high above the floor has left it."""
-CONE_TOLERANCE = 1e-6
-"""Relative slack on |F_t| <= mu F_n for MuJoCo's reported contact force."""
-NO_TORQUE_LIMIT = 1e9
-"""[N m] the motors' ctrl range when the scenario turns the torque limit off."""
 
 
 def run_mujoco(
@@ -107,28 +113,33 @@ def run_mujoco(
     friction: float = 0.7,
     torque_limit: float | None = 150.0,
     contact: str = "slip",
-    max_slip: float = 0.02,
     timestep: float = TIMESTEP,
     on_step: Callable[[np.ndarray], None] | None = None,
     mjcf_options: dict | None = None,
     touchdown_at: str = "tick",
+    max_slip: float = MAX_SLIP,
+    loop: str = "auto",
 ) -> MujocoOutput:
     """Walk `walker`'s controller on the MuJoCo model of `params` for n_steps touchdowns.
 
     friction: the feet's mu; torque_limit [N m]: the motors' limit (None or 0: off);
-    contact: "slip" (MuJoCo's foot slides; a fall "slip" past max_slip [m] in one stance),
-    "strict" (a slip is a fall) or "report" (slips are counted); timestep [s]:
+    contact: "strict" (a slip is a fall), "report" (slips are counted) or "slip" (slips are
+    counted, a slide of the stance foot past max_slip [m] is a fall); timestep [s]:
     MuJoCo's step (the walker's dt must be a whole number of them); on_step: called with
     the step records closed so far after each touchdown (progress); mjcf_options: more
     keywords for rabbit.mujoco.mjcf.to_mjcf (contact softness). Ctrl-C returns what was walked,
-    `interrupted` set. See the module docstring for the measurement, the touchdown and the
-    checks.
+    `interrupted` set. loop: "auto" (the C loop, rabbit.mujoco.cloop, when it can be built,
+    else this Python loop with a note), "c" (the C loop or an error) or "python" (this
+    loop, the reference). See the module docstring for the measurement, the touchdown and
+    the checks.
     """
     mujoco = require_mujoco()
     if touchdown_at not in ("tick", "step"):
         raise ValueError(f"touchdown_at must be 'tick' or 'step', got {touchdown_at!r}")
-    if contact not in ("slip", "strict", "report"):
-        raise ValueError(f"contact must be 'slip', 'strict' or 'report', got {contact!r}")
+    if contact not in CONTACT_MODES:
+        raise ValueError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {contact!r}")
+    if loop not in ("auto", "c", "python"):
+        raise ValueError(f"loop must be 'auto', 'c' or 'python', got {loop!r}")
     limit = float(torque_limit) if torque_limit else NO_TORQUE_LIMIT
     m, d = build(
         params, friction=friction, torque_limit=limit, timestep=timestep, **(mjcf_options or {})
@@ -151,6 +162,18 @@ def run_mujoco(
     torso_len = params.torso.length
     other = {"a": "b", "b": "a"}
     strict = contact == "strict"
+    why = None
+    if loop != "python" and touchdown_at == "tick":
+        lib, why = cloop.library()
+        if lib is not None:
+            return cloop.run(
+                lib, walker, m, d, params, n_steps, friction=friction, contact=contact,
+                max_slip=max_slip, on_step=on_step, settings=lambda dt: settings(
+                    m, geom["a"], h, dt, friction, torque_limit, contact, max_slip
+                ),
+            )  # fmt: skip
+        if loop == "c":
+            raise RuntimeError(f"the MuJoCo plant's C loop is not available: {why}")
 
     events: list[dict] = []
     stats_all: list[dict] = []
@@ -225,9 +248,6 @@ def run_mujoco(
         if foot_hold is None:
             foot_hold = float(ps[0])
         stats.travel = max(stats.travel, abs(float(ps[0]) - foot_hold))
-        if contact == "slip" and stats.travel > max_slip:
-            slid = f"the stance foot slid {stats.travel:.4f} m in this stance > max_slip"
-            return fallen("slip", f"{slid} = {max_slip:g} m at t = {t:.4f} s", t)
         slip = None
         if speed > SLIP_SPEED:
             slip = f"stance foot sliding at {speed:.4f} m/s > {SLIP_SPEED} m/s"
@@ -238,6 +258,8 @@ def run_mujoco(
             if strict:
                 return fallen("slip", slip + f" at t = {t:.4f} s", t)
             event("slip", slip, t)
+        if contact == "slip" and stats.travel > max_slip:
+            return fallen("slip", cloop.slide_text(stats.travel, max_slip, t), t)
         return None
 
     pending = None  # a touchdown not yet told to the walker: (t_impact, x_pre, new stance, v)
@@ -365,33 +387,9 @@ def run_mujoco(
         mj_warnings.restore()
     for text, count in mj_warnings.seen.items():  # into the run's notes (plant_output)
         event("mujoco_warning", f"{text} ({count}x)" if count > 1 else text, t)
+    note = None if why is None else f"the Python loop ran: the C loop is not available ({why})"
     wall = time.perf_counter() - wall0
-    ext = walker.external_output()
-    if fall is None:
-        fall = ext.fall
-    sim = float(d.time - st["t"])
-    return MujocoOutput(
-        samples=ext.samples,
-        steps=ext.steps,
-        fall=fall,
-        interrupted=interrupted,
-        events=events,
-        contact=stats_all,
-        wall_time=wall,
-        simulated_time=sim,
-        real_time_factor=sim / wall if wall > 0 else math.inf,
-        mujoco_steps=mj_steps,
-        settings={
-            "timestep": h,
-            "control_period": dt,
-            "friction": friction,
-            "torque_limit": torque_limit,
-            "contact": contact,
-            "solref": m.geom_solref[geom["a"]].tolist(),
-            "solimp": m.geom_solimp[geom["a"]].tolist(),
-            "slip_speed": SLIP_SPEED,
-            "strike_window": STRIKE_WINDOW,
-            "liftoff_grace": LIFTOFF_GRACE,
-            "lift_height": LIFT_HEIGHT,
-        },
-    )
+    return finish(
+        walker, d, st["t"], fall, interrupted, events, stats_all, wall, mj_steps,
+        settings(m, geom["a"], h, dt, friction, torque_limit, contact, max_slip), "python", note,
+    )  # fmt: skip

@@ -30,6 +30,33 @@ class MujocoOutput(WalkOutput):
     real_time_factor: float = 0.0
     mujoco_steps: int = 0
     settings: dict = field(default_factory=dict)
+    loop: str = "python"
+    loop_note: str | None = None
+
+
+def finish(
+    walker, d, t0, fall, interrupted, events, contact, wall, mj_steps, settings, loop, note
+) -> MujocoOutput:
+    """The run's MujocoOutput from either loop: the walker's samples and steps, its fall
+    unless the engine's came first, the simulated time since t0 [s] and the wall time [s];
+    loop: "c" or "python", note: why the Python loop ran in place of the C loop."""
+    ext = walker.external_output()
+    sim = float(d.time - t0)
+    return MujocoOutput(
+        samples=ext.samples,
+        steps=ext.steps,
+        fall=ext.fall if fall is None else fall,
+        interrupted=interrupted,
+        events=events,
+        contact=contact,
+        wall_time=wall,
+        simulated_time=sim,
+        real_time_factor=sim / wall if wall > 0 else math.inf,
+        mujoco_steps=mj_steps,
+        settings=settings,
+        loop=loop,
+        loop_note=note,
+    )
 
 
 class StepStats:
@@ -65,7 +92,7 @@ def strike_steps(v_now, v_strike) -> int:
 
 def mujoco_notes(run: MujocoOutput) -> list[str]:
     """Lines for a run's notes: what MuJoCo's contact did (slips, the worst stance foot)."""
-    out = []
+    out = [f"MuJoCo plant: {run.loop_note}"] if run.loop_note else []
     slips = [e for e in run.events if e["kind"] == "slip"]
     if slips:
         out.append(
@@ -92,6 +119,7 @@ def mujoco_provenance(run: MujocoOutput) -> dict:
     contact = run.contact
     return {
         "version": mujoco.__version__,
+        "loop": run.loop,
         **run.settings,
         "mujoco_steps": run.mujoco_steps,
         "wall_time": run.wall_time,

@@ -330,6 +330,16 @@ class Walker:
         ext = self._ext_buffers()
         return WalkOutput(ext[0].array(), ext[1].array(), self.fall())
 
+    def external_plant(self) -> tuple[int, Rows, Rows]:
+        """For a driver in C that calls rabbit_walk_control / _touchdown itself (the MuJoCo
+        plant's C loop): this walker's rabbit_walk address and the rows (samples, steps) that
+        `external_output` reads; the driver adds what it wrote to their counts."""
+        return (self._w, *self._ext_buffers())
+
+    def error(self, rc: int) -> WalkError:
+        """The WalkError of the C core's error code rc (< 0), with its explanation."""
+        return WalkError(f"{self._strerror(rc)}: {self._detail()}")
+
     def _ext_buffers(self):
         if not hasattr(self, "_ext"):
             self._ext = (Rows(self.core.sample_dtype, 4096), Rows(self.core.step_dtype, 64))
