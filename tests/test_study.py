@@ -20,7 +20,8 @@ from rabbit.study.kinds import Kind, trial_rng, trial_seed
 from rabbit.study.report import read_trials_csv
 
 SMALL = dict(trials=8, seed=7, steps=7, progress=False, figures=False)
-"""A small push study: 8 trials (classes 0-70 N m), 7 steps each (pulse in step 3)."""
+"""A small push study: 8 trials (4 pairs: classes 0-30 N m, each positive and negative),
+7 steps each (pulse in step 3)."""
 
 
 @pytest.fixture(scope="module")
@@ -85,8 +86,8 @@ def test_push_trial_is_pure_and_matches_simulate(built):
     from rabbit.simulate import simulate
 
     p = dataclasses.replace(push.PushParams(), steps=7)
-    a = kinds.run_trial("rabbit.study.push", p, 2, 7)
-    b = kinds.run_trial("rabbit.study.push", p, 2, 7)
+    a = kinds.run_trial("rabbit.study.push", p, 4, 7)
+    b = kinds.run_trial("rabbit.study.push", p, 4, 7)
     assert json.dumps(a) == json.dumps(b)  # (nan != nan: compare the text)
     assert a["magnitude"] == p.magnitudes[2] and 0 <= a["phase"] < 1
     sc = push.scenario(p, a["magnitude"], a["phase"])
@@ -125,11 +126,12 @@ def test_pool_and_dask_give_the_same_rows(built, tmp_path):
     assert a == b
     rows = read_trials_csv(tmp_path / "pool" / "trials.csv")
     assert [int(r["trial"]) for r in rows] == list(range(8))
-    assert [int(r["seed"]) for r in rows] == [trial_seed(7, i) for i in range(8)]
+    assert [int(r["seed"]) for r in rows] == [trial_seed(7, i // 2) for i in range(8)]
     assert pool["executor"]["type"] == "process pool" and dask["executor"]["type"] == "dask"
     assert dask["executor"]["workers"] == 2
     for key in ("survival_rate", "survival_ci95", "classes", "magnitude_50", "overall"):
-        assert pool[key] == dask[key]
+        for sign in ("positive", "negative"):
+            assert pool["series"][sign][key] == dask["series"][sign][key]
 
 
 def test_summary_json_keys_and_figures(built, tmp_path):
@@ -144,24 +146,29 @@ def test_summary_json_keys_and_figures(built, tmp_path):
         "seed",
         "trials",
         "trials_completed",
-        "survival_rate",
-        "survival_ci95",
-        "classes",
-        "overall",
-        "magnitude_50",
+        "series_column",
+        "series",
         "paper_profile",
+        "negative_profile",
+        "plant",
         "wall_time",
         "workers",
         "executor",
     ):
         assert key in doc, key
     assert doc["trials"] == doc["trials_completed"] == 8
-    assert set(doc["survival_rate"]) == {f"{m:g}" for m in push.MAGNITUDES[:8]}
-    for label, rate in doc["survival_rate"].items():
-        lo, hi = doc["survival_ci95"][label]
-        assert lo <= rate <= hi
-    assert doc["paper_profile"]["trials"] == 0  # 8 trials reach the 70 N m class only
-    assert doc["survival_rate"]["0"] == 1.0
+    assert doc["series_column"] == "pulse" and set(doc["series"]) == {"positive", "negative"}
+    assert doc["plant"]["engine"] == "rigid"
+    for block in doc["series"].values():
+        for key in ("survival_rate", "survival_ci95", "classes", "overall", "magnitude_50"):
+            assert key in block, key
+        assert set(block["survival_rate"]) == {f"{m:g}" for m in push.MAGNITUDES[:4]}
+        for label, rate in block["survival_rate"].items():
+            lo, hi = block["survival_ci95"][label]
+            assert lo <= rate <= hi
+        assert block["survival_rate"]["0"] == 1.0
+    assert doc["paper_profile"]["trials"] == 0  # 8 trials reach the 30 N m classes only
+    assert doc["negative_profile"]["trials"] == 0
     rows = read_trials_csv(out / "trials.csv")
     assert list(rows[0]) == list(push.COLUMNS)
     for r in rows:

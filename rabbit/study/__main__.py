@@ -2,11 +2,14 @@
 
     python -m rabbit.study KIND --trials N --out DIR [--workers K | --scheduler ADDRESS]
                            [--seed S] [--steps M] [--model NAME|PATH] [--gait G]
+                           [--plant rigid|mujoco]
 
-KIND `push`: torque pulses on all four joints for 20 % of step 3, at a random phase and a
-stratified magnitude (0-250 N m), on the default gait family at 1.0 m/s with stick-slip
-contact. Writes DIR/trials.csv (one row per trial), DIR/summary.json (survival rate and its
-95 % Wilson interval per magnitude class, the 50 % survival magnitude), DIR/survival.png
+KIND `push`: torque pulses on all four joints for 20 % of step 3, at a random phase, a
+stratified magnitude (0-250 N m) and both signs (positive and negative pulses reported
+apart), on the default gait family at 1.0 m/s, on the rigid plant or on MuJoCo (--plant)
+with the plant's default contact. Writes DIR/trials.csv (one row per trial),
+DIR/summary.json (survival rate and its 95 % Wilson interval per magnitude class and sign,
+the 50 % survival magnitude), DIR/survival.png
 and DIR/speed_error.png, atomically (Ctrl-C: exit status 130, the completed trials in
 DIR.partial/). --scheduler tcp://HOST:PORT runs the trials on a Dask distributed cluster
 (pip install 'rabbit-biped[cluster]'); the same --seed gives the same trials.csv either way.
@@ -46,6 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--gait", default=None, help="gait or family name or path (default: family)"
     )
+    parser.add_argument(
+        "--plant",
+        choices=("rigid", "mujoco"),
+        default=None,
+        help="the plant engine of the trials (push; default rigid)",
+    )
     parser.add_argument("--no-figures", action="store_true", help="no survival/speed figures")
     parser.add_argument(
         "--max-memory",
@@ -72,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
             steps=args.steps,
             model=args.model,
             gait=args.gait,
+            plant=args.plant,
             progress=not args.quiet,
             figures=not args.no_figures,
             command=["python", "-m", "rabbit.study", *(sys.argv[1:] if argv is None else argv)],

@@ -93,10 +93,16 @@ def warm(
     high_level: HighLevel | None = None,
     active=("pace",),
     model: str = "rabbit",
+    engine: str = "rigid",
 ):
-    """Load the gait, its knob map, reachable range and the C core into this process."""
+    """Load the gait, its knob map, reachable range and the C core into this process (and,
+    for the MuJoCo engine, its C loop: built once, rabbit.mujoco.native)."""
     core(gait_name, model)
     knobs_and_range(gait_name, high_level or HighLevel(), tuple(active), model)
+    if engine == "mujoco":
+        from ..mujoco.native import c_loop
+
+        c_loop()
 
 
 def walker(sc: Scenario):
@@ -110,16 +116,44 @@ def walker(sc: Scenario):
     return Walker(gait(sc.gait, sc.model).library, cfg)
 
 
+def _mujoco(walker_, sc: Scenario, steps: int):
+    """The run on the MuJoCo plant (rabbit.mujoco.plant, its C loop when available) and its
+    per-step contact as MuJoCo measured it."""
+    from ..mujoco.plant import run_mujoco
+
+    out = run_mujoco(
+        walker_,
+        gait(sc.gait, sc.model).library.params,
+        int(steps),
+        friction=sc.plant.friction,
+        torque_limit=sc.plant.saturation,
+        contact=sc.plant.contact,
+    )
+    if out.interrupted:
+        raise KeyboardInterrupt
+    return out, {int(c["step"]): c for c in out.contact}
+
+
 def run(sc: Scenario, steps: int, plant_params=None) -> Outcome:
-    """Walk scenario `sc` for `steps` steps (or to a fall) in the C core; the outcome.
-    plant_params: the 12 link parameters of a parametric plant (Walker.set_plant_params),
-    None for the controller's own model."""
+    """Walk scenario `sc` for `steps` steps (or to a fall) in the C core, on its plant
+    engine (rigid, or MuJoCo: the friction ratio and slips are then MuJoCo's own contact's,
+    as in a run's steps.csv); the outcome. plant_params: the 12 link parameters of a
+    parametric plant (Walker.set_plant_params), None for the controller's own model."""
     walker_ = walker(sc)
     if plant_params is not None:
         walker_.set_plant_params(plant_params)
-    out = walker_.run(int(steps))
+    if sc.plant.engine == "mujoco":
+        out, contact = _mujoco(walker_, sc, steps)
+    else:
+        out, contact = walker_.run(int(steps)), None
     rows = out.steps
     f = out.fall
+    if contact is not None:  # the plant's own contact, not the controller's prediction
+        ratio = [contact[int(i)]["max_cone_ratio"] for i in rows["index"] if int(i) in contact]
+        slips = [contact[int(i)]["slip_ticks"] > 0 for i in rows["index"] if int(i) in contact]
+    else:
+        ratio = rows["max_friction_ratio"].tolist()
+        slips = ((rows["slip_ticks"] > 0) | (rows["impact_slip"] != 0)).tolist()
 
     samples = out.samples
     u = np.asarray(samples["x"]).reshape(len(samples), -1)[:, 10:14] if len(samples) else None
@@ -134,8 +168,6 @@ def run(sc: Scenario, steps: int, plant_params=None) -> Outcome:
         v_desired=tuple(float(v) for v in rows["v_desired"]),
         disturbed=tuple(int(v == 1.0) for v in rows["disturbed"]),
         peak_abs_u=float(np.abs(u).max()) if u is not None else math.nan,
-        max_friction_ratio=float(rows["max_friction_ratio"].max()) if len(rows) else math.nan,
-        slip_steps=int(np.sum((rows["slip_ticks"] > 0) | (rows["impact_slip"] != 0)))
-        if len(rows)
-        else 0,
+        max_friction_ratio=float(np.max(ratio)) if ratio else math.nan,
+        slip_steps=int(sum(slips)),
     )

@@ -1,22 +1,31 @@
 """Study kind `push`: joint-torque pulses of random phase and stratified magnitude.
 
 Trial i walks the base scenario (paper-step's controller: the default gait family, the pace
-knob) at a constant demand of `speed` (1.0 m/s) on the plant held to physics (torque limit
-150 N m, friction mu 0.7, stick-slip contact: the stance foot may slide and stick again, a
-slide of more than 2 cm in one stance is a fall `slip`).
+knob) at a constant demand of `speed` (1.0 m/s) on the plant held to physics (`plant`:
+"rigid", the generated model, or "mujoco", rabbit.mujoco.plant; torque limit 150 N m,
+friction mu 0.7, and the plant's default contact unless `contact` names one).
 In step `first_step` (3) a pulse of `magnitude` N m acts on the joints with weights
 `joints` (all four, 1) for `share` (0.2) of the step's predicted duration, starting at
 `phase` of it; the run goes on to `steps` (10) steps in all, or to a fall.
 
-Magnitude: the class centre `magnitudes[i % len(magnitudes)]` (a stratified design: every
-class gets the same number of trials, +-1; the magnitude is the class centre exactly, so
-the 100 N m class is the paper's +100 N m x 20 % profile). Phase: uniform in [0, 1) from
-the trial's own random generator (rabbit.study.kinds.trial_rng).
+Signs: with `signs` = (+1, -1) (the default) the trials come in pairs: trials 2k and 2k + 1
+share pair k's class, phase and seed, and push with +magnitude and -magnitude. The column
+`pulse` ("positive", "negative") is the study's series: each sign gets its own survival
+table, curve and 50 % magnitude, on the class |magnitude|. Pair k draws what trial k drew
+before signs existed, so trial 2k of a study is trial k of the same seed's positive-only
+study (signs = (1,), the earlier design, where trial i is pair i).
+
+Magnitude: the class centre `magnitudes[k % len(magnitudes)]` of pair k (a stratified
+design: every class and sign gets the same number of trials, +-1; the magnitude is the class
+centre exactly, so the positive 100 N m class is the paper's +100 N m x 20 % profile).
+Phase: uniform in [0, 1) from the pair's own random generator
+(rabbit.study.kinds.trial_rng(seed, k)).
 
 The pulse acts only within its step: one that starts late is cut at the impact, and one
 whose start comes after the impact does not act (column pulse_acted = 0).
 
-The row: trial, seed (the trial's 64-bit seed), class and magnitude [N m], phase,
+The row: trial, seed (the pair's 64-bit seed), pulse (the sign), class (|magnitude|) and
+magnitude (signed) [N m], phase,
 pulse_acted (1: the pulse acted in its step; -1: unknown, the core failed), survived
 (1: walked all steps), fall_cause, fall_step, fall_time [s], steps_completed, speed_error
 [m/s] (survivors: mean |v_actual - v_desired| over the last `tail` (3) steps; empty for a
@@ -33,7 +42,7 @@ import functools
 import math
 from dataclasses import dataclass, replace
 
-from ..scenario import Demand, Disturbance, load_scenario
+from ..scenario import Demand, Disturbance, Plant, load_scenario
 from . import closed_loop
 from .kinds import Kind, trial_rng, trial_seed
 
@@ -47,9 +56,10 @@ MAGNITUDES = (0, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 125, 150, 200, 250)
 @dataclass(frozen=True)
 class PushParams:
     """Parameters of a push study (module doc): base scenario and gait, demand speed
-    [m/s], the pulse (magnitudes [N m], joints weights, share of a step, first_step), the
-    run (steps, tail steps of the speed error) and the plant (torque_limit [N m], friction
-    mu, contact "slip", "strict" or "report")."""
+    [m/s], the pulse (magnitudes [N m], signs, joints weights, share of a step,
+    first_step), the run (steps, tail steps of the speed error) and the plant (engine
+    "rigid" or "mujoco", torque_limit [N m], friction mu, contact: None for the plant's
+    default, `rabbit.scenario.Plant().contact`, or a [plant] contact mode)."""
 
     scenario: str = "paper-step"
     gait: str = "family"
@@ -64,12 +74,15 @@ class PushParams:
     tail: int = 3
     torque_limit: float = 150.0
     friction: float = 0.7
-    contact: str = "slip"
+    contact: str | None = None
+    plant: str = "rigid"
+    signs: tuple[float, ...] = (1.0, -1.0)
 
 
 COLUMNS = (
     "trial",
     "seed",
+    "pulse",
     "class",
     "magnitude",
     "phase",
@@ -93,6 +106,19 @@ def check(p: PushParams) -> None:
     """ValueError when the parameters cannot make a push study."""
     if not p.magnitudes:
         raise ValueError("push: give at least one magnitude class")
+    if any(float(m) < 0 for m in p.magnitudes):
+        raise ValueError("push: magnitudes are class centres >= 0; signs gives the sign")
+    if not p.signs or len(set(p.signs)) != len(p.signs) or set(p.signs) - {1.0, -1.0}:
+        raise ValueError(f"push: signs must be distinct values of +1 and -1, got {p.signs}")
+    if p.plant not in ("rigid", "mujoco"):
+        raise ValueError(f"--plant must be 'rigid' or 'mujoco', got {p.plant!r}")
+    if p.plant == "mujoco":
+        from ..mujoco.mjcf import MujocoUnavailableError, require_mujoco
+
+        try:
+            require_mujoco()
+        except MujocoUnavailableError as exc:
+            raise ValueError(f"--plant mujoco: {exc}") from None
     if p.steps <= p.first_step:
         raise ValueError(
             f"--steps {p.steps}: the pulse acts in step {p.first_step}, so a push trial needs "
@@ -117,7 +143,11 @@ def _base(p: PushParams):
         knobs=tuple(p.knobs),
         demand=Demand(kind="steps", initial=float(p.speed)),
         plant=replace(
-            sc.plant, torque_limit=p.torque_limit, friction=p.friction, contact=p.contact
+            sc.plant,
+            engine=p.plant,
+            torque_limit=p.torque_limit,
+            friction=p.friction,
+            contact=Plant().contact if p.contact is None else p.contact,
         ),
         disturbance=None,
     )
@@ -141,19 +171,22 @@ def scenario(p: PushParams, magnitude: float, phase: float):
 def warm(p: PushParams) -> None:
     """Load the gait family, knob map, reachable range and C core of the study."""
     sc = _base(p)
-    closed_loop.warm(sc.gait, sc.high_level, sc.knobs, sc.model)
+    closed_loop.warm(sc.gait, sc.high_level, sc.knobs, sc.model, engine=p.plant)
 
 
 def trial(p: PushParams, index: int, seed: int) -> dict:
     """Trial `index` of a push study with seed `seed` (module doc): its row."""
     from ..walk import WalkError
 
-    magnitude = float(p.magnitudes[index % len(p.magnitudes)])
-    phase = float(trial_rng(seed, index).random())
+    pair, sign = divmod(index, len(p.signs))
+    size = float(p.magnitudes[pair % len(p.magnitudes)])
+    magnitude = size * p.signs[sign] if size else size
+    phase = float(trial_rng(seed, pair).random())
     row = {
         "trial": index,
-        "seed": trial_seed(seed, index),
-        "class": magnitude,
+        "seed": trial_seed(seed, pair),
+        "pulse": "positive" if p.signs[sign] > 0 else "negative",
+        "class": size,
         "magnitude": magnitude,
         "phase": phase,
     }
@@ -203,32 +236,46 @@ def trial(p: PushParams, index: int, seed: int) -> dict:
     }
 
 
-def extra(rows: list[dict], p: PushParams) -> dict:
-    """summary.json's `paper_profile`: survival of the +100 N m x 20 % pulse at a random
-    phase (the 100 N m class; no trials when the study has no such class), and
-    `pulses_not_acted`: the trials whose pulse started after the impact."""
+def _profile(rows: list[dict], p: PushParams, magnitude: float) -> dict:
+    """Survival of the trials whose pulse was exactly `magnitude` (signed) [N m]."""
     from .stats import wilson_interval
 
-    hit = [r for r in rows if float(r["class"]) == PAPER_MAGNITUDE]
+    hit = [r for r in rows if float(r["magnitude"]) == magnitude]
     k, n = sum(int(r["survived"]) for r in hit), len(hit)
     lo, hi = wilson_interval(k, n)
+    return {
+        "magnitude": magnitude,
+        "share": p.share,
+        "joints": list(p.joints),
+        "phase": "uniform in [0, 1)",
+        "trials": n,
+        "survived": k,
+        "survival_rate": k / n if n else math.nan,
+        "ci95": [lo, hi],
+        "in_study": n > 0,
+    }
+
+
+def extra(rows: list[dict], p: PushParams) -> dict:
+    """summary.json's `paper_profile`: survival of the +100 N m x 20 % pulse at a random
+    phase (the positive 100 N m class; no trials when the study has no such class),
+    `negative_profile`: the same for -100 N m, `pulses_not_acted`: the trials whose pulse
+    started after the impact, and `plant`: the plant the trials walked."""
     missed = [r for r in rows if float(r["magnitude"]) != 0.0 and int(r["pulse_acted"]) == 0]
+    base = _base(p).plant
     return {
         "pulses_not_acted": {
             "trials": len(missed),
             "note": "pulses of nonzero magnitude whose start came after the step's impact "
             "(phase near 1): they did not act, and their trials count as survivals",
         },
-        "paper_profile": {
-            "magnitude": PAPER_MAGNITUDE,
-            "share": p.share,
-            "joints": list(p.joints),
-            "phase": "uniform in [0, 1)",
-            "trials": n,
-            "survived": k,
-            "survival_rate": k / n if n else math.nan,
-            "ci95": [lo, hi],
-            "in_study": float(PAPER_MAGNITUDE) in [float(m) for m in p.magnitudes] and n > 0,
+        "paper_profile": _profile(rows, p, PAPER_MAGNITUDE),
+        "negative_profile": _profile(rows, p, -PAPER_MAGNITUDE),
+        "plant": {
+            "engine": base.engine,
+            "contact": base.contact,
+            "torque_limit": base.torque_limit,
+            "friction": base.friction,
         },
     }
 
@@ -236,14 +283,16 @@ def extra(rows: list[dict], p: PushParams) -> dict:
 KIND = Kind(
     name="push",
     description=(
-        "joint-torque pulses (all four joints, 20 % of one step) at a random phase and "
-        "stratified magnitude on the default gait family at 1.0 m/s, stick-slip contact"
+        "joint-torque pulses (all four joints, 20 % of one step) at a random phase, "
+        "stratified magnitude and both signs on the default gait family at 1.0 m/s, the "
+        "plant's default contact"
     ),
     defaults=PushParams(),
     trial=trial,
     columns=COLUMNS,
     x_label="pulse magnitude",
     x_unit="N m",
+    series="pulse",
     check=check,
     warm=warm,
     extra=extra,

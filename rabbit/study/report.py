@@ -226,12 +226,13 @@ def format_summary(summary: dict) -> str:
             )
         else:
             lines.append(f"  50 % survival: none ({m.get('reason')})")
-    pp = summary.get("paper_profile")
-    if pp and pp.get("trials"):
-        lo, hi = pp["ci95"]
-        lines.append(
-            f"paper profile (+{pp['magnitude']:g} N m x {100 * pp['share']:g} %, random phase): "
-            f"survived {pp['survived']}/{pp['trials']} = {100 * pp['survival_rate']:.1f} % "
-            f"(95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
-        )
+    for key, name in (("paper_profile", "paper profile"), ("negative_profile", "its negative")):
+        pp = summary.get(key)
+        if pp and pp.get("trials"):
+            lo, hi = pp["ci95"]
+            lines.append(
+                f"{name} ({pp['magnitude']:+g} N m x {100 * pp['share']:g} %, random phase): "
+                f"survived {pp['survived']}/{pp['trials']} = {100 * pp['survival_rate']:.1f} % "
+                f"(95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
+            )
     return "\n".join(lines)

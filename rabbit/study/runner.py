@@ -36,9 +36,10 @@ def resolve(
     *,
     model: str | None = None,
     gait: str | None = None,
+    plant: str | None = None,
 ) -> tuple[Kind, Any]:
-    """The kind and its parameters (defaults; `steps`, `model` (the controller's robot) and
-    `gait` overriding), checked."""
+    """The kind and its parameters (defaults; `steps`, `model` (the controller's robot),
+    `gait` and `plant` (the plant engine, for a kind that has one) overriding), checked."""
     if kind not in KIND_MODULES:
         raise InputError(f"unknown study kind {kind!r}; the kinds are {', '.join(kind_names())}")
     k = get_kind(kind)
@@ -54,6 +55,10 @@ def resolve(
         p = dataclasses.replace(p, model=str(model))
     if gait is not None:
         p = dataclasses.replace(p, gait=str(gait))
+    if plant is not None:
+        if not any(f.name == "plant" for f in dataclasses.fields(p)):
+            raise InputError(f"--plant: the {kind} study has no choice of plant")
+        p = dataclasses.replace(p, plant=str(plant))
     if k.check is not None:
         try:
             k.check(p)
@@ -103,6 +108,7 @@ def run_study(
     params: Any = None,
     model: str | None = None,
     gait: str | None = None,
+    plant: str | None = None,
     progress: bool = True,
     figures: bool = True,
     command: list[str] | None = None,
@@ -116,7 +122,8 @@ def run_study(
     seed: the study's seed (trial i's random numbers come from (seed, i) alone). steps:
     steps walked per trial (the kind's default otherwise); params: the kind's parameter
     dataclass (its defaults otherwise); model, gait: the controller's robot (a built-in
-    name, a .toml or a .urdf path) and its gait or family, overriding params. Ctrl-C
+    name, a .toml or a .urdf path) and its gait or family, and plant (the plant engine,
+    "rigid" or "mujoco", for a kind with a `plant` parameter), overriding params. Ctrl-C
     (KeyboardInterrupt, re-raised) or an error leaves an earlier DIR untouched and writes
     the completed trials to DIR.partial/.
     max_memory [GB]: the memory budget checked first (rabbit.sim.budget.check_study).
@@ -129,7 +136,7 @@ def run_study(
         raise InputError(f"--workers must be >= 1, got {workers!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"--seed must be an integer >= 0, got {seed!r}")
-    k, p = resolve(kind, steps, params, model=model, gait=gait)
+    k, p = resolve(kind, steps, params, model=model, gait=gait, plant=plant)
     budget.check_study(
         trials, workers or os.cpu_count() or 1, p.steps, budget.max_memory(max_memory)
     )
