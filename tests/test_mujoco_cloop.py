@@ -127,3 +127,27 @@ def test_driver_source_is_small_and_builds_without_warnings(tmp_path):
         capture_output=True, text=True,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
+
+
+def test_mujoco_warnings_raised_in_c_reach_the_notes():
+    """The C loop calls mj_step with the GIL released; MuJoCo's warnings then still reach the
+    handler the run installs (rabbit.mujoco.health), as in the Python loop."""
+    import ctypes
+
+    from rabbit.mujoco.health import CapturedWarnings
+
+    _, lib = native.mujoco_files()
+    mj = ctypes.CDLL(str(lib))  # the same libmujoco the driver links (already loaded)
+    captured = CapturedWarnings(mujoco)
+    try:
+        mj.mju_warning(b"a warning from C. Time = 1.0")
+        mj.mju_warning(b"a warning from C. Time = 2.0")
+    finally:
+        captured.restore()
+    assert captured.seen == {"a warning from C.": 2}
+
+
+def test_the_environment_can_ask_for_the_python_loop(family, monkeypatch):
+    monkeypatch.setenv("RABBIT_MUJOCO_LOOP", "python")
+    out = run_mujoco(_walker(family), family.library.params, 1)
+    assert out.loop == "python" and "RABBIT_MUJOCO_LOOP=python" in out.loop_note
