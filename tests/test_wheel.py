@@ -61,6 +61,9 @@ def test_the_wheel_ships_generated_code_and_runs_without_regenerating(installed,
     assert not list(gen.glob("rabbit_walk*"))
     assert not (installed / "rabbit_codegen" / "core").exists()
     assert (installed / "rabbit" / "_fastcall.c").is_file()  # the forward-dynamics extension
+    mj_loop = sorted(p.name for p in (REPO_ROOT / "rabbit" / "mujoco" / "c").glob("rabbit_mj_*"))
+    shipped = sorted(p.name for p in (installed / "rabbit" / "mujoco" / "c").glob("rabbit_mj_*"))
+    assert mj_loop and shipped == mj_loop  # the MuJoCo plant's C loop, built on first use
     code = (
         "import rabbit, rabbit._paths as p; print(rabbit.__file__); print(p.generated_dir()); "
         "print(p.core_dir())"
