@@ -56,7 +56,7 @@ def _config(walker, m, params, friction, contact, max_slip) -> native.Config:
     lib = walker.core.lib
     c = native.Config()
     for name in ("control", "touchdown", "get_state"):
-        c.__setattr__(name, ctypes.cast(getattr(lib, f"rabbit_walk_{name}"), ctypes.c_void_p).value)
+        setattr(c, name, ctypes.cast(getattr(lib, f"rabbit_walk_{name}"), ctypes.c_void_p).value)
     c.tibia, c.femur, c.torso = params.tibia.length, params.femur.length, params.torso.length
     c.friction, c.contact, c.max_slip = float(friction), CONTACT_CODES[contact], float(max_slip)
     c.slip_speed, c.strike_window, c.liftoff_grace = SLIP_SPEED, STRIKE_WINDOW, LIFTOFF_GRACE
