@@ -87,6 +87,20 @@ def test_c_loop_carries_a_pulse_bit_for_bit(family):
     assert np.abs(py.samples["tau"]).max() == 20.0
 
 
+def test_c_loop_diverges_like_the_python_loop(family, capfd):
+    """A 1e12 N m pulse: MuJoCo warns (huge QACC) and resets its state; both loops stop with
+    the fall "diverged" at the same step, and MuJoCo's warning goes to the events (the
+    run's notes), not to the console."""
+    p = PushParams(first_step=1, steps=4, tail=1)
+    sc = scenario(p, 1e12, 0.3)
+    py, c = _both(lambda: closed_loop.walker(sc), family.library.params, p.steps)
+    _same(py, c)
+    assert c.fall is not None and c.fall.cause == "diverged" and c.fall.step == 1
+    warned = [e for e in c.events if e["kind"] == "mujoco_warning"]
+    assert warned and "Nan, Inf or huge value in QACC" in warned[0]["detail"]
+    assert "WARNING" not in capfd.readouterr().err
+
+
 @pytest.mark.parametrize("contact", ["strict", "report", "slip"])
 def test_c_loop_slips_like_the_python_loop(family, contact):
     """MuJoCo's floor at mu = 0.3 under a gait that needs 0.34: the foot slides on it (the

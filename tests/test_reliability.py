@@ -390,6 +390,9 @@ def test_diverged_mujoco_state_is_reported_as_diverged(monkeypatch, capfd):
         real_step(m, d)
 
     monkeypatch.setattr(mujoco, "mj_step", unstable_step)
+    # the Python loop: it is the one that steps through mujoco.mj_step (the C loop calls
+    # MuJoCo's C library; tests/test_mujoco_cloop.py makes that one diverge)
+    monkeypatch.setenv("RABBIT_MUJOCO_LOOP", "python")
     summary = simulate("paper-step", steps=3, plant="mujoco", progress=False, figures=False)
     assert summary["fell"] and summary["fall"]["cause"] == "diverged", summary["fall"]
     notes = " ".join(summary["notes"])
