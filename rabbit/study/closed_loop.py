@@ -119,7 +119,6 @@ def walker(sc: Scenario):
 def _mujoco(walker_, sc: Scenario, steps: int):
     """The run on the MuJoCo plant (rabbit.mujoco.plant, its C loop when available) and its
     per-step contact as MuJoCo measured it."""
-    from ..mujoco.limits import MAX_SLIP
     from ..mujoco.plant import run_mujoco
 
     out = run_mujoco(
@@ -129,7 +128,7 @@ def _mujoco(walker_, sc: Scenario, steps: int):
         friction=sc.plant.friction,
         torque_limit=sc.plant.saturation,
         contact=sc.plant.contact,
-        max_slip=getattr(sc.plant, "max_slip", MAX_SLIP),  # [plant] max_slip, where it exists
+        max_slip=sc.plant.max_slip,
     )
     if out.interrupted:
         raise KeyboardInterrupt
