@@ -13,11 +13,82 @@ from .._cli import run as run_cli
 from .single import GAITS_DIR, Gait, gait_path, read_gait_file
 
 
+def _robust_arguments(parser) -> None:
+    """--robust-torque D, --robust-sign, --robust-window (rabbit.gait.robust_torque)."""
+    parser.add_argument(
+        "--robust-torque",
+        type=float,
+        default=None,
+        metavar="D",
+        help="contact held for u + d, d in the box [-D, D]^4 [N m] (GaitTarget.robust_torque)",
+    )
+    parser.add_argument(
+        "--robust-sign",
+        default=None,
+        help="the set of d: both ([-D, D]^4, default), positive ([0, D]^4), negative, or "
+        "all-joints (t D (1, 1, 1, 1), t in [0, 1]: the paper's pulse)",
+    )
+    parser.add_argument(
+        "--robust-window",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("START", "END"),
+        help="the phases sigma where d is expected (default 0 1)",
+    )
+
+
+def _robust_option(args, meta: dict | None = None):
+    """(d_max, sign, window) from the arguments, else from the file's target; None if off."""
+    from .robust_torque import check_option, target_option
+
+    stored = target_option(meta or {}) or (0.0, "both", (0.0, 1.0))
+    d = args.robust_torque if args.robust_torque is not None else stored[0]
+    sign = args.robust_sign or stored[1]
+    window = tuple(args.robust_window) if args.robust_window is not None else stored[2]
+    try:
+        check_option(d, sign, window, "--robust-torque")
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    return (float(d), sign, window) if d > 0 else None
+
+
+def _print_robust(found, option) -> None:
+    from .robust_torque import report
+
+    rep = report(found, option)
+    lo, hi = rep["box"]
+    print(
+        f"  robust contact for u + d, d {rep['sign']} in [{lo:g}, {hi:g}] N m at phases "
+        f"{rep['window'][0]:g}-{rep['window'][1]:g} (worst case over the set):"
+    )
+    for m in rep.get("members", [rep]):
+        head = f"{m['speed']:.3f} m/s" if "speed" in m else "gait"
+        print(
+            f"    {head}: min F_n {m['min_normal_force']:7.1f} N, friction margin "
+            f"{m['friction_margin']:7.1f} N, ratio {m['max_friction_ratio']:.3f}, binds at "
+            f"sigma {m['binding_phase']:.2f}: {'holds' if m['valid'] else 'VIOLATED'}"
+        )
+    if "scan" in rep:
+        sc = rep["scan"]
+        verdict = "holds" if sc["all_valid"] else f"VIOLATED at {len(sc['invalid_paces'])}"
+        print(
+            f"    pace knob ({sc['points']} points): {verdict}; min F_n "
+            f"{sc['min_normal_force']:.1f} N, friction margin {sc['friction_margin']:.1f} N "
+            f"(worst at {sc['worst_pace']:.3f} m/s)"
+        )
+
+
 def _report_family(family, args) -> int:
     """Members and the dense scan along the pace knob; --figure writes the family figure."""
     from ..results import strict_json
 
     rep = family.report()
+    robust = _robust_option(args, family.meta)
+    if robust is not None and args.json:
+        from .robust_torque import report
+
+        rep["robust_torque"] = report(family, robust)
     if args.figure is not None:
         from .family_plot import plot_family
 
@@ -45,6 +116,8 @@ def _report_family(family, args) -> int:
         f"{sc['max_invariance_error']:.1e}; friction <= {sc['max_friction_ratio']:.3f}; "
         f"F_n >= {sc['min_normal_force']:.1f} N; peak u <= {sc['max_peak_torque']:.1f} N m"
     )
+    if robust is not None:
+        _print_robust(family, robust)
     if "figure" in rep:
         print(f"  figure: {rep['figure']}")
     return 0
@@ -62,6 +135,11 @@ def _report(args) -> int:
         return _report_family(found, args)
     gait = found
     rep = gait.report()
+    robust = _robust_option(args, gait.meta)
+    if robust is not None:
+        from .robust_torque import report
+
+        rep["robust_torque"] = report(gait, robust)
     if args.json:
         print(strict_json(rep))
         return 0
@@ -83,6 +161,8 @@ def _report(args) -> int:
     if rep["warnings"]:
         verdict += " (warnings: " + ", ".join(rep["warnings"]) + ")"
     print(f"  verdict: {verdict}")
+    if robust is not None:
+        _print_robust(gait, robust)
     return 0
 
 
@@ -150,10 +230,17 @@ def _optimize(args) -> int:
     if unknown:
         raise InputError(f"unknown gait target(s) {unknown}; known: {', '.join(known)}")
     paths = _optimize_paths(args, names)
+    robust = _robust_option(args)
+    extra = {}
+    if robust is not None:
+        keys = ("robust_torque", "robust_torque_sign", "robust_torque_window")
+        extra = dict(zip(keys, robust))
     status = 0
     for name in names:
         if name in FAMILIES:
-            target = replace(FAMILIES[name], model=args.model)
+            target = replace(FAMILIES[name], model=args.model, **extra)
+            if robust is not None:
+                target = replace(target, name=paths[name].stem)
             if args.speed_range is not None:
                 lo, hi = args.speed_range
                 if not 0 < lo < target.start_speed < hi:
@@ -166,7 +253,8 @@ def _optimize(args) -> int:
             continue
         start = time.perf_counter()
         try:
-            result = optimize(replace(TARGETS[name], model=args.model), verbose=args.verbose)
+            target = replace(TARGETS[name], model=args.model, **extra)
+            result = optimize(target, verbose=args.verbose)
         except GaitOptimizationError as exc:
             print(f"error: {exc}\n  nothing written for '{name}'", file=sys.stderr)
             status = 1
@@ -223,6 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument(
         "--figure", type=Path, default=None, help="a gait family: write its figure (PNG) here"
     )
+    _robust_arguments(rep)
     rep.set_defaults(run=_report)
     opt = sub.add_parser(
         "optimize", help="rerun the nominal gait optimization (IPOPT)", parents=[common]
@@ -254,6 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         help="a family's ladder ends [m/s] (default 0.4 1.8); it stops earlier where no "
         "valid member exists",
     )
+    _robust_arguments(opt)
     opt.set_defaults(run=_optimize)
     atl = sub.add_parser("atlas", help="speed and validity over a grid of beta_c", parents=[common])
     atl.add_argument("--gait", default="paper")

@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .optimize import GaitOptimizationError, GaitProblem, GaitTarget, solve_at, verify
+from .robust_torque import check_option
 
 
 @dataclass(frozen=True)
@@ -30,12 +31,20 @@ class FamilyTarget:
     stance_friction_max: float = 0.6
     top_friction_max: float = 0.6  # stance friction bound of members above fine_above
     robust_speed: float = 0.2  # contact limits hold from 0.8 to 1.2 x the orbit speed
+    robust_torque: float = 0.0  # contact for u + d, d in a box (GaitTarget), 0 = off [N m]
+    robust_torque_sign: str = "both"
+    robust_torque_window: tuple[float, float] = (0.0, 1.0)
     delta2_max: float = 0.9  # impact contraction per step up to fine_above ...
     top_delta2_max: float = 0.9  # ... changing linearly to this at `top`
     proximity: float = 5.0
     samples_per_segment: int = 12
     smoothing_sweeps: int = 2
     model: str = "rabbit"  # the robot (built-in name, .toml or .urdf path)
+
+    def __post_init__(self) -> None:
+        check_option(self.robust_torque, self.robust_torque_sign, self.robust_torque_window)
+        window = tuple(float(w) for w in self.robust_torque_window)
+        object.__setattr__(self, "robust_torque_window", window)  # hashable, from JSON too
 
 
 def delta2_bound(family: FamilyTarget, speed: float) -> float:
@@ -61,6 +70,9 @@ def member_target(family: FamilyTarget, speed: float) -> GaitTarget:
         stance_friction_max=family.top_friction_max if fine else family.stance_friction_max,
         proximity=family.proximity,
         robust_speed=family.robust_speed,
+        robust_torque=family.robust_torque,
+        robust_torque_sign=family.robust_torque_sign,
+        robust_torque_window=tuple(family.robust_torque_window),
         delta2_max=delta2_bound(family, speed),
         model=family.model,
     )

@@ -24,6 +24,7 @@ import numpy as np
 from rabbit_codegen import zero_dynamics
 from rabbit_codegen.params import ModelParams
 
+from . import optimize_robust
 from .model_record import model_record
 from .optimize_problem import GaitProblem
 from .optimize_start import (
@@ -65,7 +66,13 @@ def verify(beta: np.ndarray, target: GaitTarget, p: ModelParams) -> tuple[dict, 
     f = ca.Function("margins", [B, lim], [values, mask])
     v, m = f(beta, [target.mu, target.min_normal_force, target.min_clearance_mid, 150.0])
     failures, warnings = zero_dynamics.decode_violations(int(m))
-    return dict(zip(zero_dynamics.MARGIN_NAMES, np.array(v).ravel().tolist())), failures, warnings
+    values = dict(zip(zero_dynamics.MARGIN_NAMES, np.array(v).ravel().tolist()))
+    if target.robust_torque > 0:  # the torque box on the same 65 nodes, full mu and F_min
+        fn, fr = optimize_robust.check(beta, target, p)
+        values |= {"robust_torque_normal_margin": fn, "robust_torque_friction_margin": fr}
+        if min(fn, fr) < 0:
+            failures = [*failures, "robust_torque"]
+    return values, failures, warnings
 
 
 def solve_at(

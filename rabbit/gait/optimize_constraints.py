@@ -17,6 +17,7 @@ from rabbit_codegen import vhc, zero_dynamics
 from rabbit_codegen.model_calls import model_calls
 from rabbit_codegen.params import ModelParams
 
+from . import optimize_robust
 from .optimize_target import GaitTarget
 
 ZETA_START = 20.0
@@ -34,6 +35,8 @@ GROUP_SCALES = {
     "friction": 50.0,
     "robust_normal_force": 50.0,
     "robust_friction": 50.0,
+    "robust_torque_normal_force": 50.0,
+    "robust_torque_friction": 50.0,
     "impulse": 1.0,
     "impulse_friction": 1.0,
     "liftoff": 0.05,
@@ -133,6 +136,8 @@ def gait_rows(
             add(rfy, target.min_normal_force, math.inf, "robust_normal_force")
             add(mu * rfy - rfx, 0, math.inf, "robust_friction")
             add(mu * rfy + rfx, 0, math.inf, "robust_friction")
+    if target.robust_torque > 0:  # u + d, d in a box: exact worst case (optimize_robust)
+        optimize_robust.add_rows(rows, target, p, beta, prof, _sigma(prof))
     imp = ph["impulse"]
     add(imp[1], 0.0, math.inf, "impulse")
     add(mu * imp[1] - imp[0], 0, math.inf, "impulse_friction")

@@ -7,6 +7,8 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from .robust_torque import check_option
+
 
 @dataclass(frozen=True)
 class GaitTarget:
@@ -38,7 +40,18 @@ class GaitTarget:
     speed_path: tuple[float, ...] = ()  # intermediate speeds of a continuation [m/s]
     proximity: float = 0.0  # weight of |z - z_ref|^2 in the cost (gait families)
     robust_speed: float = 0.0  # contact limits also at (1 +- robust_speed) x the orbit speed
+    # contact limits for u + d, d in a box of this half-width [N m] (0 = off), of sign
+    # "both" ([-D, D]^4), "positive" ([0, D]^4) or "negative", at the phases sigma in the
+    # window (rabbit.gait.robust_torque)
+    robust_torque: float = 0.0
+    robust_torque_sign: str = "both"
+    robust_torque_window: tuple[float, float] = (0.0, 1.0)
     model: str = "rabbit"
+
+    def __post_init__(self) -> None:
+        check_option(self.robust_torque, self.robust_torque_sign, self.robust_torque_window)
+        window = tuple(float(w) for w in self.robust_torque_window)
+        object.__setattr__(self, "robust_torque_window", window)  # hashable, from JSON too
 
 
 @dataclass
