@@ -161,3 +161,36 @@ def test_report_prints_the_robust_margin(tmp_path):
     ).stdout
     assert "robust contact for u + d, d both in [-10, 10] N m at phases 0-0.2" in text
     assert f"friction margin {direct['friction_margin']:7.1f} N" in text
+
+
+def test_an_optimized_robust_member_holds_the_box_at_every_node():
+    pytest.importorskip("casadi")
+    from rabbit.gait.family_members import _Solver
+    from rabbit.gait.optimize import verify
+
+    family = json.loads((rabbit.gait.GAITS_DIR / "family.json").read_text())
+    plain = next(m for m in family["members"] if abs(m["speed"] - 1.0) < 1e-9)
+    d_max = 25.0
+    before = robust_margins(Gait(plain["beta"]), d_max)
+    assert not before["valid"]  # the default member leaves the cone somewhere in the box
+    target = FamilyTarget(robust_torque=d_max)
+    solver = _Solver(target)
+    member, _ = solver.member(np.array(plain["z"]), 1.0)
+    gait = Gait(member.beta)
+    after = robust_margins(gait, d_max)
+    assert after["valid"] and after["nodes"] == 65
+    assert member.margins["robust_torque_normal_margin"] >= 0
+    assert member.margins["robust_torque_friction_margin"] >= 0
+    # every corner at every node of the 65-node check, evaluated directly
+    o = gait.orbit()
+    q, dq = orbit_states(gait, o)
+    affine = gait.library["rabbit_stance_reaction_affine"]
+    ds = np.array(list(itertools.product((-d_max, d_max), repeat=4)))
+    for j in range(q.shape[1]):
+        F0, Fu = affine(q[:, j], dq[:, j], np.zeros(4))
+        _, F = _corner_rows(F0, Fu, o["torque"][:, j], ds)
+        assert np.all(F[1] >= FMIN) and np.all(np.abs(F[0]) <= MU * F[1])
+    # the fine-grid check of the optimizer rejects the default member under the same box
+    prob, member_t = solver.problem(1.0)
+    _, failures, _ = verify(np.array(plain["beta"]), member_t, prob.p)
+    assert "robust_torque" in failures

@@ -183,3 +183,20 @@ def continue_branch(
             f"{s['max_friction_ratio']:.3f}, delta2 {s['delta2']:.3f}; valid on the 65-node check"
         )
     return members
+
+
+ROBUST_STAGE = 10.0
+"""Largest box increase [N m] of one stage of the start member's continuation in the box."""
+
+
+def robust_start(family: FamilyTarget, z: np.ndarray, log) -> np.ndarray:
+    """The start point of the ladder under a torque box: the start member re-optimized at
+    box sizes rising in stages of at most ROBUST_STAGE N m, each from the previous one
+    (straight to a large box, the elastic solve from the unrobust start ends elsewhere)."""
+    stages = int(np.ceil(family.robust_torque / ROBUST_STAGE))
+    for k in range(1, stages):
+        d = round(family.robust_torque * k / stages, 6)
+        stage = _Solver(replace(family, robust_torque=d))
+        _, z = stage.member(z, family.start_speed)
+        log(f"[family]   start member under a {d:g} N m box")
+    return z

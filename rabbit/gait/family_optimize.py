@@ -28,6 +28,7 @@ from .family_members import (
     continue_branch,
     delta2_bound,
     member_target,
+    robust_start,
 )
 from .optimize import GAITS_DIR, GaitOptimizationError, free_data_vector
 
@@ -112,7 +113,10 @@ def optimize_members(
         f"[family] model '{family.model}': start from '{family.start_from}' at "
         f"{family.start_speed} m/s"
     )
-    m0, z0 = solver.member(free_data_vector(start), family.start_speed)
+    z_start = free_data_vector(start)
+    if family.robust_torque > 0:  # the box by continuation (family_members.robust_start)
+        z_start = robust_start(family, z_start, log)
+    m0, z0 = solver.member(z_start, family.start_speed)
     branch_members, ends = _branches(family, solver, z0, log, pool)
     return sorted([m0, *branch_members], key=lambda m: m.speed), ends
 
