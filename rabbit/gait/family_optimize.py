@@ -131,7 +131,8 @@ def refine(
     solver: _Solver | None = None,
 ) -> list[Member]:
     """Insert a member at the middle of every segment whose dense scan (`scan(members)` ->
-    (pace, valid, friction) arrays) has an invalid point or a stance friction ratio above the
+    (pace, valid, friction) arrays; under a torque box, valid includes its margin) has an
+    invalid point or a stance friction ratio above the
     members' bound + friction_room, until none has or the spacing reaches min_spacing."""
     solver = solver or _Solver(family)
     for _ in range(8):
@@ -202,7 +203,16 @@ def dense_scan(members: list[Member], family: FamilyTarget):
 
     gf = fam.GaitFamily([asdict(m) for m in members], name=family.name, model=family.model)
     out = gf.scan(family.samples_per_segment)
-    return out["pace"], out["valid"], out["friction"]
+    valid = out["valid"]
+    if family.robust_torque > 0:  # the torque box holds between the members too
+        from .robust_torque import robust_margins
+
+        t = member_target(family, family.start_speed)
+        box = (t.robust_torque, t.robust_torque_sign, t.robust_torque_window)
+        limits = {"mu": t.mu, "min_normal_force": t.min_normal_force}
+        held = [robust_margins(gf.gait([p, 0.0, 0.0]), *box, **limits) for p in out["pace"]]
+        valid = valid & np.array([h["valid"] for h in held])
+    return out["pace"], valid, out["friction"]
 
 
 def _prebuild(model: str) -> None:
