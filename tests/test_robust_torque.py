@@ -34,18 +34,18 @@ def _corner_rows(F0, Fu, u, ds):
     return np.stack([F[1] - FMIN, MU * F[1] - F[0], MU * F[1] + F[0]]), F
 
 
-@pytest.mark.parametrize("sign", ["both", "positive", "negative", "all-joints"])
+@pytest.mark.parametrize("sign", ["both", "positive", "negative", "all-joints", "all-joints-both"])
 def test_worst_case_equals_the_worst_corner_at_random_states(sign):
     lib = rabbit.Model.load("rabbit").library
     affine = lib["rabbit_stance_reaction_affine"]
     rng = np.random.default_rng(19)
     d_max = 60.0
     lo, hi = box_bounds(d_max, sign)
-    if sign == "all-joints":
-        ds = np.array([[0.0] * 4, [d_max] * 4])
+    if sign.startswith("all-joints"):
+        ds = np.array([[lo] * 4, [d_max] * 4])
     else:
         ds = np.array(list(itertools.product((lo, hi), repeat=4)))
-    assert len(ds) == (2 if sign == "all-joints" else 16)
+    assert len(ds) == (2 if sign.startswith("all-joints") else 16)
     for _ in range(200):
         q = np.array([1.3, 1.6, 1.7, 2.0, 1.8]) + rng.normal(0, 0.3, 5)
         dq = rng.normal(0, 2.0, 5)
@@ -59,7 +59,7 @@ def test_worst_case_equals_the_worst_corner_at_random_states(sign):
         ratio = worst_friction_ratio(Fn[:, None], Fu[:, :, None], lo, hi, sign)[0]
         direct = np.where(F[1] > 0, np.abs(F[0]) / F[1], np.inf).max()
         assert ratio == pytest.approx(direct, rel=1e-12)
-        t = rng.uniform(size=(500, 1 if sign == "all-joints" else 4))
+        t = rng.uniform(size=(500, 1 if sign.startswith("all-joints") else 4))
         inner = lo + (hi - lo) * (np.repeat(t, 4, axis=1) if t.shape[1] == 1 else t)
         inside, Fi = _corner_rows(F0, Fu, u, inner)
         assert np.all(inside.min(axis=1) >= exact - 1e-9)

@@ -26,7 +26,8 @@ def _robust_arguments(parser) -> None:
         "--robust-sign",
         default=None,
         help="the set of d: both ([-D, D]^4, default), positive ([0, D]^4), negative, or "
-        "all-joints (t D (1, 1, 1, 1), t in [0, 1]: the paper's pulse)",
+        "all-joints (t D (1, 1, 1, 1), t in [0, 1]: the paper's pulse) or all-joints-both "
+        "(t in [-1, 1])",
     )
     parser.add_argument(
         "--robust-window",

@@ -18,7 +18,7 @@ import numpy as np
 from rabbit_codegen import contact, vhc, zero_dynamics
 from rabbit_codegen.params import ModelParams
 
-from .robust_torque import box_bounds, worst_shift
+from .robust_torque import SEGMENTS, box_bounds, worst_shift
 
 EPS = 1e-4
 """Smoothing of |a| in the NLP [N/(N m)]: at a 100 N m box the rows are tightened <= 0.04 N."""
@@ -55,7 +55,7 @@ def worst_rows(target, p: ModelParams, beta, sigma: np.ndarray, fx, fy, mu: floa
     out = []
     for b, a in ((fy - fmin, fuy), (mu * fy - fx, mu * fuy - fux), (mu * fy + fx, mu * fuy + fux)):
         a_sum = ca.sum1(a)
-        l1 = ca.sqrt(a_sum**2 + EPS**2) if sign == "all-joints" else ca.sum1(ca.sqrt(a**2 + EPS**2))
+        l1 = ca.sqrt(a_sum**2 + EPS**2) if sign in SEGMENTS else ca.sum1(ca.sqrt(a**2 + EPS**2))
         out.append(b + worst_shift(a_sum, l1, lo, hi, sign))
     return out
 

@@ -21,9 +21,12 @@ import math
 
 import numpy as np
 
-SIGNS = ("both", "positive", "negative", "all-joints")
+SIGNS = ("both", "positive", "negative", "all-joints", "all-joints-both")
 """d in [-D, D]^4, [0, D]^4, [-D, 0]^4, or d = t D (1, 1, 1, 1) with t in [0, 1] (the
-paper's pulse, +D on all joints: the segment from 0 to its one corner)."""
+paper's pulse, +D on all joints: the segment from 0 to its one corner) or t in [-1, 1]
+(the pulse's onset and, as seen by a low level that has cancelled it, its release)."""
+SEGMENTS = ("all-joints", "all-joints-both")
+"""The signs whose set is a segment along (1, 1, 1, 1), not a box."""
 MAX_BOX = 1000.0
 """Largest accepted box size [N m] (a guard against a mistyped value)."""
 
@@ -58,6 +61,7 @@ def box_bounds(d_max: float, sign: str = "both") -> tuple[float, float]:
         "positive": (0.0, d_max),
         "negative": (-d_max, 0.0),
         "all-joints": (0.0, d_max),
+        "all-joints-both": (-d_max, d_max),
     }[sign]
 
 
@@ -83,13 +87,13 @@ def worst_rows(F, Fu, lo, hi, mu: float, min_normal_force: float, sign: str = "b
     """The worst value over the set of d of each contact row (3, n) [N], exact."""
     b, a = contact_rows(F, Fu, mu, min_normal_force)
     a_sum = a.sum(axis=1)
-    a_l1 = np.abs(a_sum) if sign == "all-joints" else np.abs(a).sum(axis=1)
+    a_l1 = np.abs(a_sum) if sign in SEGMENTS else np.abs(a).sum(axis=1)
     return b + worst_shift(a_sum, a_l1, lo, hi, sign)
 
 
 def corners(lo: float, hi: float, sign: str = "both") -> np.ndarray:
     """The corners of the set: 16 of [lo, hi]^4 (16, 4), or the segment's 2 (2, 4)."""
-    if sign == "all-joints":
+    if sign in SEGMENTS:
         return np.array([[lo] * 4, [hi] * 4], dtype=float)
     return np.array(list(itertools.product((lo, hi), repeat=4)), dtype=float)
 
