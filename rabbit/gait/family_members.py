@@ -196,7 +196,9 @@ def robust_start(family: FamilyTarget, z: np.ndarray, log) -> np.ndarray:
     stages = int(np.ceil(family.robust_torque / ROBUST_STAGE))
     for k in range(1, stages):
         d = round(family.robust_torque * k / stages, 6)
-        stage = _Solver(replace(family, robust_torque=d))
-        _, z = stage.member(z, family.start_speed)
+        try:
+            _, z = _Solver(replace(family, robust_torque=d)).member(z, family.start_speed)
+        except GaitOptimizationError as exc:
+            raise GaitOptimizationError(f"{exc} (under a {d:g} N m torque box)") from None
         log(f"[family]   start member under a {d:g} N m box")
     return z
