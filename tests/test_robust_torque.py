@@ -196,16 +196,12 @@ def test_an_optimized_robust_member_holds_the_box_at_every_node():
     assert "robust_torque" in failures
 
 
-def test_the_committed_robust_family_holds_its_pulse_on_the_whole_knob():
-    from rabbit.gait.robust_torque import report, target_option
+def test_the_default_family_holds_a_small_pulse_only():
+    from rabbit.gait.robust_torque import report
 
-    family = load_gait("family-robust")
-    option = target_option(family.meta)
-    assert option == (100.0, "all-joints", (0.0, 0.35))
-    rep = report(family, option, n_per_segment=4)
-    assert all(m["valid"] for m in rep["members"]) and rep["scan"]["all_valid"]
-    assert rep["scan"]["max_friction_ratio"] <= 0.7
-    assert family.pace_range == pytest.approx((0.4, 1.8), abs=1e-6)
-    # the default family does not hold the same pulse (the onset table)
-    default = report(load_gait("family"), option, n_per_segment=1)
-    assert not default["scan"]["all_valid"]
+    family = load_gait("family")
+    small = report(family, (20.0, "all-joints", (0.0, 0.35)), n_per_segment=1)
+    assert all(m["valid"] for m in small["members"]) and small["scan"]["all_valid"]
+    paper = report(family, (100.0, "all-joints", (0.0, 0.35)), n_per_segment=1)
+    assert not any(m["valid"] for m in paper["members"])  # the onset table
+    assert paper["scan"]["max_friction_ratio"] > 0.7

@@ -270,15 +270,5 @@ def write_members(
     path.write_text(json.dumps(data, indent=1) + "\n")
 
 
-FAMILIES = {
-    "family": FamilyTarget(),
-    # contact at the onset of the paper's pulse, +100 N m on all joints, over the phases
-    # that its first 20 % of a step's time covers (docs/gaits.md); not the default
-    "family-robust": FamilyTarget(
-        name="family-robust",
-        robust_torque=100.0,
-        robust_torque_sign="all-joints",
-        robust_torque_window=(0.0, 0.35),
-    ),
-}
+FAMILIES = {"family": FamilyTarget()}
 """Committed gait families by name (rabbit/gaits/NAME.json)."""
