@@ -40,9 +40,10 @@ class GaitTarget:
     speed_path: tuple[float, ...] = ()  # intermediate speeds of a continuation [m/s]
     proximity: float = 0.0  # weight of |z - z_ref|^2 in the cost (gait families)
     robust_speed: float = 0.0  # contact limits also at (1 +- robust_speed) x the orbit speed
-    # contact limits for u + d, d in a box of this half-width [N m] (0 = off), of sign
-    # "both" ([-D, D]^4), "positive" ([0, D]^4) or "negative", at the phases sigma in the
-    # window (rabbit.gait.robust_torque)
+    # contact limits for u + d, d in a set of size D = robust_torque [N m] (0 = off):
+    # "both" ([-D, D]^4), "positive" ([0, D]^4), "negative", "all-joints" (t D (1, 1, 1, 1),
+    # t in [0, 1]) or "all-joints-both" (t in [-1, 1]), at the phases sigma in the window
+    # (rabbit.gait.robust_torque.SIGNS)
     robust_torque: float = 0.0
     robust_torque_sign: str = "both"
     robust_torque_window: tuple[float, float] = (0.0, 1.0)
