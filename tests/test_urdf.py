@@ -287,3 +287,52 @@ def test_urdf_export_cli_round_trips(tmp_path):
         text=True,
     )
     assert bad.returncode == 2 and bad.stderr.startswith("error: unknown model 'nope'")
+
+
+def _cli(module: str, *args, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", module, *map(str, args)], cwd=cwd, capture_output=True, text=True
+    )
+
+
+def _model_lines(path: Path) -> list[str]:
+    """A model file's lines but the comment naming the URDF it was translated from."""
+    return [line for line in path.read_text().splitlines() if "Translated from" not in line]
+
+
+@pytest.mark.parametrize("source", [WALKER_URDF, RABBIT_URDF], ids=lambda p: p.stem)
+def test_urdf_import_cli_round_trips_urdf_toml_urdf_toml(tmp_path, source):
+    first, again = tmp_path / "first.toml", tmp_path / "again.toml"
+    proc = _cli("rabbit_codegen.urdf_import", source, first, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert (
+        _cli("rabbit_codegen.urdf_export", "--model", first, "back.urdf", cwd=tmp_path).returncode
+        == 0
+    )
+    proc = _cli("rabbit_codegen.urdf_import", "back.urdf", again, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    # the same text but for the comment naming the source URDF
+    assert _model_lines(first) == _model_lines(again) and len(_model_lines(first)) > 10
+    # the written file is the model --model SOURCE.urdf reads
+    want = load_model_file(source, tmp_path / "cache")
+    assert _physical(load_model(first)) == _physical(want) and load_model(first).name == want.name
+
+
+def test_urdf_import_cli_errors_name_the_file_in_one_line_with_status_2(tmp_path):
+    edit, message = NOT_WALKERS["three-legs"]
+    legs = _variant(tmp_path, "three-legs", edit)
+    (tmp_path / "bad.urdf").write_text("<robot")
+    cases = [
+        ((legs, "out.toml"), message),
+        (("missing.urdf", "out.toml"), "missing.urdf: no such file"),
+        ((RABBIT_URDF, "out.txt"), "out.txt: the model file must end in .toml"),
+        (("bad.urdf", "out.toml"), "bad.urdf: not valid XML"),
+        ((MODELS_DIR / "rabbit.toml", "out.toml"), "rabbit.toml: not a .urdf file"),
+        ((RABBIT_URDF, "no/such/dir/out.toml"), "out.toml: cannot write"),
+    ]
+    for args, text in cases:
+        proc = _cli("rabbit_codegen.urdf_import", *args, cwd=tmp_path)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1, (args, proc.stderr)
+        assert lines[0].startswith("error: ") and text in lines[0], (args, lines)
+    assert not (tmp_path / "out.toml").exists() and not (tmp_path / "out.txt").exists()
