@@ -56,14 +56,23 @@ __all__ = [
 GAITS_DIR = Path(__file__).resolve().parent.parent / "gaits"
 
 
+_MARGINS: dict[tuple[int, ModelParams], ca.Function] = {}
+"""The fine-grid margins function per (degree, model), built on first use."""
+
+
+def _margins_function(M: int, p: ModelParams) -> ca.Function:
+    if (M, p) not in _MARGINS:
+        nodes = zero_dynamics.node_functions(M, p)
+        B = ca.MX.sym("beta", 4, M + 1)
+        lim = ca.MX.sym("limits", 4)
+        values, mask, _ = zero_dynamics.margins(B, nodes, lim, zero_dynamics.MARGIN_NODES)
+        _MARGINS[M, p] = ca.Function("margins", [B, lim], [values, mask])
+    return _MARGINS[M, p]
+
+
 def verify(beta: np.ndarray, target: GaitTarget, p: ModelParams) -> tuple[dict, list, list]:
     """Margins and verdict on the fine grid of the generated margins function."""
-    M = beta.shape[1] - 1
-    nodes = zero_dynamics.node_functions(M, p)
-    B = ca.MX.sym("beta", 4, M + 1)
-    lim = ca.MX.sym("limits", 4)
-    values, mask, _ = zero_dynamics.margins(B, nodes, lim, zero_dynamics.MARGIN_NODES)
-    f = ca.Function("margins", [B, lim], [values, mask])
+    f = _margins_function(beta.shape[1] - 1, p)
     v, m = f(beta, [target.mu, target.min_normal_force, target.min_clearance_mid, 150.0])
     failures, warnings = zero_dynamics.decode_violations(int(m))
     values = dict(zip(zero_dynamics.MARGIN_NAMES, np.array(v).ravel().tolist()))
