@@ -50,6 +50,8 @@ __all__ = [
     "initial_pose",
     "optimize",
     "solve_at",
+    "solve_at_with_duals",
+    "solve_near",
     "verify",
 ]
 
@@ -95,6 +97,19 @@ def solve_at(
 ) -> np.ndarray:
     """The elastic solve from z (always feasible), then the hard solve from its result; a
     leftover slack or a failed hard solve raises GaitOptimizationError naming `what`."""
+    return solve_at_with_duals(prob, z, speed, what, z_ref=z_ref, verbose=verbose)[0]
+
+
+def solve_at_with_duals(
+    prob: GaitProblem,
+    z: np.ndarray,
+    speed: float,
+    what: str,
+    *,
+    z_ref: np.ndarray | None = None,
+    verbose: bool = False,
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """solve_at, also returning the multipliers (lam_g, lam_x) of the solution."""
     z2, slack, est = prob.solve_elastic(z, speed, verbose=verbose, z_ref=z_ref)
     if slack > 1e-5:
         viol = sorted(prob.violations(z2, speed).items(), key=lambda kv: -kv[1])
@@ -107,7 +122,24 @@ def solve_at(
         z3, st = prob.solve(z2, speed, verbose=verbose, z_ref=z_ref)
     if not st["success"]:
         raise GaitOptimizationError(f"{what} at {speed} m/s: {st['return_status']}")
-    return z3
+    return z3, _duals(st)
+
+
+def solve_near(
+    prob: GaitProblem,
+    z: np.ndarray,
+    duals: tuple[np.ndarray, np.ndarray],
+    speed: float,
+    *,
+    z_ref: np.ndarray,
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None:
+    """The hard NLP warm-started at a neighbouring solution's primal-dual point (z, duals),
+    on the SX-expanded NLP: a few iterations when z solves the same NLP with another
+    proximity reference (a smoothing sweep), about 6 for a speed 0.05 m/s away and 18 for
+    0.1 m/s. (z, duals) of the solution, or None where IPOPT does not succeed from there
+    (solve_at's elastic route then decides)."""
+    z3, st = prob.solve(z, speed, z_ref=z_ref, duals=duals, expand=True)
+    return (z3, _duals(st)) if st["success"] else None
 
 
 def _duals(stats: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -101,10 +101,14 @@ class GaitProblem:
         sol = solver(x0=z0, p=z0, lbg=self.lbg1, ubg=self.ubg1)
         return np.array(sol["x"]).ravel(), solver.stats()
 
-    def _solver(self, kind: str, verbose: bool, max_iter: int, warm: bool = False):
+    def _solver(
+        self, kind: str, verbose: bool, max_iter: int, warm: bool = False, expand: bool = False
+    ):
         """The IPOPT solver of `kind` ("elastic" or "hard"), built once per option set:
-        building one differentiates the NLP (about a second), a solve reuses it."""
-        key = (kind, verbose, max_iter, warm)
+        building one differentiates the NLP (about a second), a solve reuses it. expand:
+        the NLP expanded to scalar (SX) expressions first, which takes about 9 s to build
+        and makes each iteration 2.3 times cheaper (its exact Hessian is most of one)."""
+        key = (kind, verbose, max_iter, warm, expand)
         if key not in self._solvers:
             if kind == "elastic":
                 opts = _ipopt(verbose, max_iter, tol=1e-8)
@@ -114,6 +118,8 @@ class GaitProblem:
                 nlp = self.nlp
             if warm:
                 opts.update(WARM_START)
+            if expand:
+                opts["expand"] = True
             self._solvers[key] = ca.nlpsol(f"gait_{kind}", "ipopt", nlp, opts)
         return self._solvers[key]
 
@@ -157,15 +163,19 @@ class GaitProblem:
         verbose: bool = False,
         z_ref: np.ndarray | None = None,
         duals: tuple[np.ndarray, np.ndarray] | None = None,
+        expand: bool = False,
     ):
         """The hard NLP from z0 (a feasible start, e.g. from solve_elastic); z_ref: the
         reference of the proximity term (default z0). duals = (lam_g, lam_x) of the elastic
         solution at z0: a warm start (IPOPT's barrier starts small, at the multipliers),
-        which finishes in a few iterations instead of twenty."""
+        which finishes in a few iterations instead of twenty. expand: on the SX-expanded
+        NLP (see _solver). The stats carry the solution's multipliers (`lam_g`, `lam_x`)."""
         lbg, ubg = self._bounds(speed)
         warm = duals is not None
-        solver = self._solver("hard", verbose, max_iter, warm)
+        solver = self._solver("hard", verbose, max_iter, warm, expand)
         kw = {"lam_g0": duals[0], "lam_x0": duals[1]} if warm else {}
         sol = solver(x0=z0, p=z0 if z_ref is None else z_ref, lbg=lbg, ubg=ubg, **kw)
-        stats = solver.stats()
+        stats = dict(solver.stats())
+        stats["lam_g"] = np.array(sol["lam_g"]).ravel()
+        stats["lam_x"] = np.array(sol["lam_x"]).ravel()
         return np.array(sol["x"]).ravel(), stats
