@@ -11,8 +11,9 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from rabbit.gait.family_optimize import FamilyTarget, build_family  # noqa: E402
-from rabbit.gait.optimize import GAITS_DIR, TARGETS, optimize  # noqa: E402
+from rabbit.gait.family_members import _Solver  # noqa: E402
+from rabbit.gait.family_optimize import FamilyTarget, build_family, write_members  # noqa: E402
+from rabbit.gait.optimize import GAITS_DIR, TARGETS, free_data_vector, optimize  # noqa: E402
 
 
 def test_low_torque_is_reproduced_and_a_rerun_is_identical():
@@ -28,7 +29,7 @@ def test_low_torque_is_reproduced_and_a_rerun_is_identical():
     )
 
 
-def test_a_short_family_is_the_same_on_two_workers_and_on_one():
+def test_a_short_family_is_the_same_on_two_workers_and_on_one(tmp_path):
     short = replace(FamilyTarget(), bottom=0.9, top=1.1, smoothing_sweeps=1)
     lines: list[str] = []
     par, ends_par = build_family(short, log=lines.append, workers=2)
@@ -44,3 +45,26 @@ def test_a_short_family_is_the_same_on_two_workers_and_on_one():
         }
     )
     assert any("smoothed 1.0000 m/s" in line for line in lines)
+    # the members' multipliers (their neighbours' warm start) stay out of the file
+    write_members(par, short, tmp_path / "short.json")
+    data = json.loads((tmp_path / "short.json").read_text())
+    assert all(set(m) == {"speed", "z", "beta", "margins"} for m in data["members"])
+    assert all(m.duals is not None for m in par)
+
+
+def test_the_warm_started_route_finds_the_elastic_routes_member():
+    """A member started at its neighbour's primal-dual point (the ladder) or at its own
+    (a smoothing sweep: another proximity reference) is the member the elastic route
+    finds from the reference alone, to the solver's tolerance."""
+    solver = _Solver(FamilyTarget())
+    start = np.array(json.loads((GAITS_DIR / "low-torque.json").read_text())["beta"])
+    m0, z0 = solver.member(free_data_vector(start), 1.0)  # no start: the elastic route
+    warm, _ = solver.member(z0, 1.1, start=(z0, m0.duals))
+    cold, _ = solver.member(z0, 1.1)
+    assert np.abs(np.array(warm.beta) - np.array(cold.beta)).max() < 1e-7
+    assert warm.speed == pytest.approx(1.1, abs=1e-8) and warm.duals is not None
+    ref = z0 + 0.3 * (np.array(warm.z) - z0)  # a smoothing reference near the member
+    again, _ = solver.member(ref, warm.speed, start=(warm.z, warm.duals))
+    cold, _ = solver.member(ref, warm.speed)
+    assert np.abs(np.array(again.beta) - np.array(cold.beta)).max() < 1e-7
+    assert np.abs(np.array(again.beta) - np.array(warm.beta)).max() > 1e-6  # it moved

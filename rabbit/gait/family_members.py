@@ -3,11 +3,18 @@ member NLPs and a branch of the speed ladder."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from .optimize import GaitOptimizationError, GaitProblem, GaitTarget, solve_at, verify
+from .optimize import (
+    GaitOptimizationError,
+    GaitProblem,
+    GaitTarget,
+    solve_at_with_duals,
+    solve_near,
+    verify,
+)
 from .robust_torque import check_option
 
 
@@ -84,6 +91,13 @@ class Member:
     z: list  # free data: q- (5) and interior columns, column-major
     beta: list
     margins: dict
+    # the multipliers (lam_g, lam_x) of the member's solution: the warm start of its
+    # neighbours' solves; not part of the family file
+    duals: tuple | None = field(default=None, repr=False, compare=False)
+
+    def record(self) -> dict:
+        """The member as the family file holds it (speed, z, beta, margins)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "duals"}
 
     def summary(self) -> dict:
         m = self.margins
@@ -113,16 +127,37 @@ class _Solver:
             self._problems[key] = GaitProblem(target)
         return self._problems[key], replace(target, speed=speed)
 
-    def member(self, z0: np.ndarray, speed: float) -> tuple[Member, np.ndarray]:
+    def member(
+        self, z0: np.ndarray, speed: float, *, start: tuple | None = None
+    ) -> tuple[Member, np.ndarray]:
+        """The member at `speed` pulled toward z0. start = (z, duals), a neighbour's
+        primal-dual point: first a warm-started hard solve from it (rabbit.gait.optimize.
+        solve_near); where that fails or its optimum fails the fine grid, the elastic
+        route from z0 (solve_at) decides, as without a start."""
         prob, target = self.problem(speed)
-        z2 = solve_at(prob, z0, speed, f"family member {speed:.4f} m/s", z_ref=z0)
-        beta = np.array(prob.beta_fn(z2))
-        margins, failures, _ = verify(beta, target, prob.p)
-        if failures:
+        if start is not None and start[1] is not None:
+            found = solve_near(prob, np.asarray(start[0]), start[1], speed, z_ref=z0)
+            if found is not None:
+                m, _ = _checked(prob, target, *found)
+                if m is not None:
+                    return m, found[0]
+        what = f"family member {speed:.4f} m/s"
+        z2, duals = solve_at_with_duals(prob, z0, speed, what, z_ref=z0)
+        m, failures = _checked(prob, target, z2, duals)
+        if m is None:
             raise GaitOptimizationError(
                 f"member at {speed:.4f} m/s fails the fine grid: {failures}"
             )
-        return Member(float(prob.speed_fn(z2)), z2.tolist(), beta.tolist(), margins), z2
+        return m, z2
+
+
+def _checked(prob: GaitProblem, target: GaitTarget, z: np.ndarray, duals) -> tuple:
+    """(the member of solution z, []), or (None, the failures of the 65-node check)."""
+    beta = np.array(prob.beta_fn(z))
+    margins, failures, _ = verify(beta, target, prob.p)
+    if failures:
+        return None, failures
+    return Member(float(prob.speed_fn(z)), z.tolist(), beta.tolist(), margins, duals), []
 
 
 def _ladder(start: float, end: float, family: FamilyTarget) -> list[float]:
@@ -148,17 +183,19 @@ def continue_branch(
     log,
     ends: dict | None = None,
     end: str = "",
+    duals: tuple | None = None,
 ) -> list[Member]:
     """Members along `speeds` from z; stops at the first speed with no valid member, after
     one retry at half the distance. ends[end]: why it stopped (or that it reached the end
-    of the ladder)."""
+    of the ladder). duals: the multipliers of the solution z (each member is then first
+    warm-started at its predecessor's primal-dual point, _Solver.member)."""
     ends = {} if ends is None else ends
     ends[end] = f"reached the ladder's end ({speeds[-1] if speeds else '-'} m/s)"
     members: list[Member] = []
     last = None
     for v in speeds:
         try:
-            m, z_new = solver.member(z, v)
+            m, z_new = solver.member(z, v, start=(z, duals))
         except GaitOptimizationError as exc:
             if last is None:
                 log(f"[family]   {exc}; the branch ends")
@@ -166,16 +203,16 @@ def continue_branch(
                 break
             mid = round(0.5 * (last + v), 6)
             try:
-                m_mid, z_mid = solver.member(z, mid)
+                m_mid, z_mid = solver.member(z, mid, start=(z, duals))
                 members.append(m_mid)
                 log(f"[family]   member {mid:.4f} m/s (retry)")
-                m, z_new = solver.member(z_mid, v)
+                m, z_new = solver.member(z_mid, v, start=(z_mid, m_mid.duals))
             except GaitOptimizationError as exc2:
                 log(f"[family]   {exc2}; the branch ends")
                 ends[end] = str(exc2)
                 break
         members.append(m)
-        z, last = z_new, v
+        z, last, duals = z_new, v, m.duals
         s = m.summary()
         log(
             f"[family]   member {m.speed:.4f} m/s: step {s['step_length']:.3f} m, torso "

@@ -56,37 +56,54 @@ def _worker_solver(family: FamilyTarget) -> _Solver:
     return _WORKER_SOLVERS[family]
 
 
-def _branch_job(family: FamilyTarget, z0: np.ndarray, speeds: list[float], end: str):
+def _warm_job(family: FamilyTarget) -> None:
+    """Build a worker's member NLPs and warm-start solvers (rabbit.gait.optimize.solve_near)
+    while the main process solves the start member."""
+    solver = _worker_solver(family)
+    for speed in sorted({family.start_speed, family.bottom, family.top}):
+        prob, _ = solver.problem(speed)
+        prob._solver("hard", False, 600, warm=True, expand=True)
+
+
+def _branch_job(family: FamilyTarget, z0: np.ndarray, speeds: list[float], end: str, duals=None):
     """One branch of the ladder in a worker process: (members, why it stopped)."""
     ends: dict[str, str] = {}
 
     def log(line: str) -> None:
         print(line.replace("[family]", f"[family {end}]", 1), flush=True)
 
-    members = continue_branch(_worker_solver(family), z0, speeds, log, ends, end)
+    members = continue_branch(_worker_solver(family), z0, speeds, log, ends, end, duals)
     return members, ends[end]
 
 
-def _member_job(family: FamilyTarget, ref: np.ndarray, speed: float, solver=None):
-    """(member at `speed` started from and pulled toward `ref`, None) or (None, why not);
-    in a worker process unless `solver` is given. A pure function of its arguments."""
+def _member_job(family: FamilyTarget, ref: np.ndarray, speed: float, solver=None, start=None):
+    """(member at `speed` pulled toward `ref`, None) or (None, why not), started from
+    start = (z, duals) if given (else from ref); in a worker process unless `solver` is
+    given. A pure function of its arguments."""
     try:
-        return (solver or _worker_solver(family)).member(ref, speed)[0], None
+        return (solver or _worker_solver(family)).member(ref, speed, start=start)[0], None
     except GaitOptimizationError as exc:
         return None, str(exc)
 
 
-def _pool(workers: int):
-    """Two worker processes (spawned: no CasADi state is forked), or None for one."""
+@contextlib.contextmanager
+def _pool(workers: int, family: FamilyTarget):
+    """Two worker processes (spawned: no CasADi state is forked), or None for one. Both
+    start at once and build their solvers (_warm_job) while the main process works."""
     if workers < 2:
-        return contextlib.nullcontext(None)
+        yield None
+        return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn"))
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
+        for _ in range(2):  # each submit to a busy pool starts a process
+            pool.submit(_warm_job, family)
+        yield pool
 
 
-def _branches(family, solver, z0, log, pool) -> tuple[list, dict[str, str]]:
+def _branches(family, solver, z0, log, pool, duals=None) -> tuple[list, dict[str, str]]:
     """The upward and downward branches from z0: side by side on the pool when there is
     one (each branch is the same sequence of solves either way: the same result)."""
     ladders = {
@@ -95,9 +112,9 @@ def _branches(family, solver, z0, log, pool) -> tuple[list, dict[str, str]]:
     }
     if pool is None:
         ends: dict[str, str] = {}
-        found = [continue_branch(solver, z0, ladders[e], log, ends, e) for e in ladders]
+        found = [continue_branch(solver, z0, ladders[e], log, ends, e, duals) for e in ladders]
         return [m for ms in found for m in ms], ends
-    jobs = {e: pool.submit(_branch_job, family, z0, ladders[e], e) for e in ladders}
+    jobs = {e: pool.submit(_branch_job, family, z0, ladders[e], e, duals) for e in ladders}
     results = {e: job.result() for e, job in jobs.items()}
     return [m for e in ladders for m in results[e][0]], {e: results[e][1] for e in ladders}
 
@@ -117,7 +134,7 @@ def optimize_members(
     if family.robust_torque > 0:  # the box by continuation (family_members.robust_start)
         z_start = robust_start(family, z_start, log)
     m0, z0 = solver.member(z_start, family.start_speed)
-    branch_members, ends = _branches(family, solver, z0, log, pool)
+    branch_members, ends = _branches(family, solver, z0, log, pool, m0.duals)
     return sorted([m0, *branch_members], key=lambda m: m.speed), ends
 
 
@@ -150,7 +167,7 @@ def refine(
         for i in reversed(todo):
             a, b = members[i], members[i + 1]
             mid = round(0.5 * (a.speed + b.speed), 6)
-            m, _ = solver.member(np.array(a.z), mid)
+            m, _ = solver.member(np.array(a.z), mid, start=(a.z, a.duals))
             log(f"[family]   refined: member {mid:.4f} m/s between {a.speed} and {b.speed}")
             members.insert(i + 1, m)
     return members
@@ -180,10 +197,17 @@ def smooth(
                 w = (m.speed - a.speed) / (b.speed - a.speed)
                 refs.append((1 - w) * np.array(a.z) + w * np.array(b.z))
             speeds = [members[i].speed for i in todo]
+            # each member starts at its own solution (the same NLP, another reference)
+            starts = [(members[i].z, members[i].duals) for i in todo]
             if pool is None:
-                results = [_member_job(family, r, v, solver) for r, v in zip(refs, speeds)]
+                results = [
+                    _member_job(family, r, v, solver, s) for r, v, s in zip(refs, speeds, starts)
+                ]
             else:
-                results = list(pool.map(_member_job, [family] * len(todo), refs, speeds))
+                n = len(todo)
+                results = list(
+                    pool.map(_member_job, [family] * n, refs, speeds, [None] * n, starts)
+                )
             for i, (new, error) in zip(todo, results):
                 m = members[i]
                 if new is None:
@@ -201,7 +225,7 @@ def dense_scan(members: list[Member], family: FamilyTarget):
     """(pace, valid, friction) of the interpolated family (compiled C) at the samples."""
     from . import family as fam
 
-    gf = fam.GaitFamily([asdict(m) for m in members], name=family.name, model=family.model)
+    gf = fam.GaitFamily([m.record() for m in members], name=family.name, model=family.model)
     out = gf.scan(family.samples_per_segment)
     valid = out["valid"]
     if family.robust_torque > 0:  # the torque box holds between the members too
@@ -240,7 +264,7 @@ def build_family(
     prebuild = threading.Thread(target=_prebuild, args=(family.model,), daemon=True)
     prebuild.start()
     solver = _Solver(family)
-    with _pool(workers) as pool:
+    with _pool(workers, family) as pool:
         members, ends = optimize_members(family, log, solver, pool)
         members = smooth(
             members, family, log, sweeps=family.smoothing_sweeps, solver=solver, pool=pool
@@ -265,7 +289,7 @@ def write_members(
         "target": asdict(family),
         "report": [m.summary() for m in members],
         "ends": ends or {},
-        "members": [asdict(m) for m in members],
+        "members": [m.record() for m in members],
     }
     path.write_text(json.dumps(data, indent=1) + "\n")
 
