@@ -30,7 +30,7 @@ from .family_members import (
     member_target,
     robust_start,
 )
-from .optimize import GAITS_DIR, GaitOptimizationError, free_data_vector
+from .optimize import GAITS_DIR, GaitOptimizationError, free_data_vector, near_solver
 
 __all__ = [
     "FAMILIES",
@@ -61,8 +61,7 @@ def _warm_job(family: FamilyTarget) -> None:
     while the main process solves the start member."""
     solver = _worker_solver(family)
     for speed in sorted({family.start_speed, family.bottom, family.top}):
-        prob, _ = solver.problem(speed)
-        prob._solver("hard", False, 600, warm=True, expand=True)
+        near_solver(solver.problem(speed)[0])
 
 
 def _branch_job(family: FamilyTarget, z0: np.ndarray, speeds: list[float], end: str, duals=None):

@@ -51,6 +51,7 @@ __all__ = [
     "optimize",
     "solve_at",
     "solve_at_with_duals",
+    "near_solver",
     "solve_near",
     "verify",
 ]
@@ -125,6 +126,18 @@ def solve_at_with_duals(
     return z3, _duals(st)
 
 
+NEAR_MAX_ITER = 50
+"""Iterations a warm-started solve (solve_near) may take before the elastic route decides:
+it takes 4-31 where the start is near (RABBIT's and rabbit-uniform's families), but from a
+start near another local optimum it can wander for hundreds (600 at 1.55 m/s on
+rabbit-uniform: 58 s, where the elastic route takes 6 s)."""
+
+
+def near_solver(prob: GaitProblem):
+    """Build (once) the solver of solve_near: the SX-expanded hard NLP, warm-started."""
+    return prob._solver("hard", False, NEAR_MAX_ITER, warm=True, expand=True)
+
+
 def solve_near(
     prob: GaitProblem,
     z: np.ndarray,
@@ -137,8 +150,9 @@ def solve_near(
     on the SX-expanded NLP: a few iterations when z solves the same NLP with another
     proximity reference (a smoothing sweep), about 6 for a speed 0.05 m/s away and 18 for
     0.1 m/s. (z, duals) of the solution, or None where IPOPT does not succeed from there
-    (solve_at's elastic route then decides)."""
-    z3, st = prob.solve(z, speed, z_ref=z_ref, duals=duals, expand=True)
+    within NEAR_MAX_ITER iterations (solve_at's elastic route then decides)."""
+    near_solver(prob)
+    z3, st = prob.solve(z, speed, z_ref=z_ref, duals=duals, expand=True, max_iter=NEAR_MAX_ITER)
     return (z3, _duals(st)) if st["success"] else None
 
 
