@@ -128,7 +128,7 @@ def solve_at_with_duals(
 
 NEAR_MAX_ITER = 50
 """Iterations a warm-started solve (solve_near) may take before the elastic route decides:
-it takes 4-31 where the start is near (RABBIT's and rabbit-uniform's families), but from a
+it takes 4-32 where the start is near (RABBIT's and rabbit-uniform's families), but from a
 start near another local optimum it can wander for hundreds (600 at 1.55 m/s on
 rabbit-uniform: 58 s, where the elastic route takes 6 s)."""
 
@@ -147,10 +147,10 @@ def solve_near(
     z_ref: np.ndarray,
 ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None:
     """The hard NLP warm-started at a neighbouring solution's primal-dual point (z, duals),
-    on the SX-expanded NLP: a few iterations when z solves the same NLP with another
-    proximity reference (a smoothing sweep), about 6 for a speed 0.05 m/s away and 18 for
-    0.1 m/s. (z, duals) of the solution, or None where IPOPT does not succeed from there
-    within NEAR_MAX_ITER iterations (solve_at's elastic route then decides)."""
+    on the SX-expanded NLP: 5-15 iterations when z solves the same NLP with another
+    proximity reference (a smoothing sweep), 6-18 (up to 32) for the next rung of RABBIT's
+    ladder, 0.05 or 0.1 m/s away. (z, duals) of the solution, or None where IPOPT does not
+    succeed from there within NEAR_MAX_ITER iterations (solve_at's elastic route decides)."""
     near_solver(prob)
     z3, st = prob.solve(z, speed, z_ref=z_ref, duals=duals, expand=True, max_iter=NEAR_MAX_ITER)
     return (z3, _duals(st)) if st["success"] else None
