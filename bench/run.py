@@ -1,7 +1,7 @@
 """Run the benchmarks: `make bench`, `python -m bench` or `python bench/run.py`.
 
     python -m bench [--quick] [--repeats N] [--json bench/results.json]
-                    [--only dynamics,speed_map,closed_loop,build,torque_filter,mujoco_loop]
+                    [--only dynamics,speed_map,closed_loop,build,torque_filter,mujoco_loop,gait_family]
 
 Writes bench/results.json (every row with its repeats' median, min and max, the machine and
 the versions) and prints the results as Markdown tables. See bench/README.md.
@@ -26,7 +26,15 @@ if __package__ in (None, ""):  # `python bench/run.py`
 
 from bench.common import BENCH_DIR, REPO_ROOT, MissingDependency, Row, temporary_dir  # noqa: E402
 
-SECTIONS = ("dynamics", "speed_map", "closed_loop", "build", "torque_filter", "mujoco_loop")
+SECTIONS = (
+    "dynamics",
+    "speed_map",
+    "closed_loop",
+    "build",
+    "torque_filter",
+    "mujoco_loop",
+    "gait_family",
+)
 TIME_LIMIT = 600.0
 
 
