@@ -1,7 +1,8 @@
 """Run the benchmarks: `make bench`, `python -m bench` or `python bench/run.py`.
 
     python -m bench [--quick] [--repeats N] [--json bench/results.json]
-                    [--only dynamics,speed_map,closed_loop,build,torque_filter,mujoco_loop,gait_family]
+                    [--only dynamics,speed_map,closed_loop,build,torque_filter,
+                            mujoco_loop,gait_family]
 
 Writes bench/results.json (every row with its repeats' median, min and max, the machine and
 the versions) and prints the results as Markdown tables. See bench/README.md.
