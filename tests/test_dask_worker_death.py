@@ -60,5 +60,5 @@ def test_a_killed_worker_loses_no_trial(tmp_path, monkeypatch):
     a = (tmp_path / "plain" / "trials.csv").read_text()
     b = (tmp_path / "killed" / "trials.csv").read_text()
     assert a == b and len(a.splitlines()) == STUDY["trials"] + 1
-    for key in ("survival_rate", "classes", "overall"):
+    for key in ("series", "paper_profile", "negative_profile"):
         assert plain[key] == killed[key]
