@@ -72,6 +72,14 @@ def momentum_rate_free(q, dq, p: ModelParams):
     return ca.jacobian(D @ dq, q) @ dq - dynamics.bias(q, dq, p)
 
 
+def slide_direction(q, p: ModelParams):
+    """c(q) = D_f[0:5, 5] = M (dx_com/dq)^T [kg m]: the q rows of the floating mass matrix's
+    x_f column. With the stance foot accelerating at ddx_f, the q rows of the floating
+    dynamics read D ddq + c ddx_f + h = B (u + tau_dist), so the pinned model's momentum
+    residual then holds -c ddx_f besides B tau_dist; 1^T c = -M y_com != 0, while 1^T B = 0."""
+    return floating_mass_matrix(q, p)[:N_DOF, N_DOF]
+
+
 # ---------------------------------------------------------------- sliding stance foot
 
 

@@ -33,10 +33,12 @@ RATE_DOC = (
     "dp/dt = B (u + tau_dist) + n with n = dD/dt dq - h = C^T dq - G. The observer "
     "r(t) = K_O (p(t) - p(t0) - int_t0^t (B u + n + r) ds) obeys dr/dt = K_O (B tau_dist - r), "
     "so r -> B tau_dist at rate K_O [1/s] (a generalized force in the coordinates of q; "
-    "u = the torque actually applied, after any clipping). Joint-torque estimate "
-    "d = B^+ r with B^+ = (B^T B)^-1 B^T: with rb = r - mean(r) (1^T B = 0, so the "
-    "mean is not a joint torque), d1 = -rb1, d2 = -(rb1 + rb2), d3 = -(rb4 + rb5), "
-    "d4 = -rb5 [N m], order of u. Impact: p jumps; restart with p(t0) = p(q+, dq+), "
+    "u = the torque actually applied, after any clipping). A stance foot accelerating "
+    "horizontally at ddx_f adds -c ddx_f to r, c = M dx_com/dq (output c). Joint-torque "
+    "estimate: 1^T B = 0 and 1^T c = -M y_com != 0, so r = B d + c a has exactly one "
+    "solution: a = 1^T r / 1^T c and, with rb = r - a c, d1 = -rb1, d2 = -(rb1 + rb2), "
+    "d3 = -(rb4 + rb5), d4 = -rb5 [N m], order of u (without a slide, a = 0 and d = "
+    "B^+ r, B^+ = (B^T B)^-1 B^T). Impact: p jumps; restart with p(t0) = p(q+, dq+), "
     "the integral = -r+/K_O to carry r (r+ = R r-, d+ = (d4, d3, d2, d1) for a "
     "disturbance tied to the stance/swing roles of u) or 0 to reset r."
 )
@@ -97,6 +99,11 @@ def add_model_functions(mod: CModule, p: ModelParams, docs: dict) -> None:
         [
             ("n", contact.momentum_rate_free(q, dq, p), "dD/dt dq - h(q, dq) [N m], order of q"),
             ("p", pm, "D(q) dq [kg m^2/s] (rabbit_momentum, for a one-call tick)"),
+            (
+                "c",
+                contact.slide_direction(q, p),
+                "M dx_com/dq [kg m], order of q: the residual of a stance-foot slide",
+            ),
         ],
     )
     _add_sliding(mod, "rabbit_sliding_dynamics", SLIDING_DOC, p, docs, None)

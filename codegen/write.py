@@ -188,8 +188,9 @@ _API_DOC = """\
  * observer and stick-slip contact call them)
  *   rabbit_stance_reaction_affine(q, dq, tau_dist) -> F0, Fu: the stuck stance reaction
  *     F = F0 + Fu u, exactly (the contact constraints of a torque filter are linear in u).
- *   rabbit_momentum(q, dq) -> p = D dq; rabbit_momentum_rate_free(q, dq) -> n, p with
- *     dp/dt = B (u + tau_dist) + n: the generalized-momentum disturbance observer.
+ *   rabbit_momentum(q, dq) -> p = D dq; rabbit_momentum_rate_free(q, dq) -> n, p, c with
+ *     dp/dt = B (u + tau_dist) + n - c ddx_f: the generalized-momentum disturbance observer
+ *     (c = M dx_com/dq tells a stance-foot slide apart from a joint torque).
  *   rabbit_sliding_dynamics(q, dq, u, tau_dist, mu_s) -> ddq, ddx_f, F, kn (and
  *     rabbit_plant_sliding_dynamics(..., params)): the stance foot sliding under Coulomb
  *     friction, F_x = -mu_s F_n; the stick-slip rule is in its doc.

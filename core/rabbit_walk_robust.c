@@ -31,18 +31,21 @@ static void input_map(const double* u, double* Bu) {
 /* The observer at the tick start (state x at time t): r = K_O (p - p0 - I), with
  * I += h (B u_applied + n + r) over the tick just ended (B u and n by the trapezoid of the
  * tick's ends, r of its start: r contracts by 1 - K_O h a tick toward B tau_dist), and
- * dhat = B^+ r. (Re)started with r = 0. */
+ * dhat from r = B dhat + c a: a stance foot accelerating at ddx_f adds -c ddx_f to the
+ * pinned model's residual (c = M dx_com/dq), which no joint torque can make (1^T B = 0,
+ * 1^T c = -M y_com), so it is taken off before B^+. (Re)started with r = 0. */
 static int observer_update(rabbit_walk* w, const double* x) {
   rabbit_walk_data* d = &w->data;
   const double K = w->model.cfg.observer_gain;
   const double** arg = w->work.arg;
-  double n[5], p[5], rb[5], u_end[RABBIT_NU], Bu_end[5], mean = 0.0, h;
+  double n[5], p[5], c[5], rb[5], u_end[RABBIT_NU], Bu_end[5], sr = 0.0, sc = 0.0, h;
   int i, rc;
   arg[RABBIT_MOMENTUM_RATE_FREE_ARG_Q] = x;
   arg[RABBIT_MOMENTUM_RATE_FREE_ARG_DQ] = x + 5;
   rabbit_wi_clear_res(w, RABBIT_MOMENTUM_RATE_FREE_N_OUT);
   w->work.res[RABBIT_MOMENTUM_RATE_FREE_RES_N] = n;
   w->work.res[RABBIT_MOMENTUM_RATE_FREE_RES_P] = p;
+  w->work.res[RABBIT_MOMENTUM_RATE_FREE_RES_C] = c;
   if ((rc = rabbit_wi_call(w, RABBIT_WALK_FN_MOMENTUM_RATE)) != 0) return rc;
   if (!d->obs_ready) {
     memcpy(d->obs_p0, p, sizeof p);
@@ -59,8 +62,12 @@ static int observer_update(rabbit_walk* w, const double* x) {
   }
   memcpy(d->obs_n, n, sizeof n);
   d->obs_t = d->t;
-  for (i = 0; i < 5; ++i) mean += d->obs_r[i] / 5.0;
-  for (i = 0; i < 5; ++i) rb[i] = d->obs_r[i] - mean; /* 1^T B = 0: B^+ r = B^+ rb */
+  /* r = B d + c a: a slide's part a c (1^T B = 0, 1^T c = -M y_com) comes off first */
+  for (i = 0; i < 5; ++i) {
+    sr += d->obs_r[i];
+    sc += c[i];
+  }
+  for (i = 0; i < 5; ++i) rb[i] = d->obs_r[i] - (sr / sc) * c[i];
   d->dhat[0] = -rb[0];
   d->dhat[1] = -(rb[0] + rb[1]);
   d->dhat[2] = -(rb[3] + rb[4]);

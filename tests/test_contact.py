@@ -99,7 +99,7 @@ def test_momentum_is_D_dq_and_sums_to_xi2(model, fns):
     for _ in range(20):
         q, dq = random_configuration(rng), random_velocity(rng, 3.0)
         (pm,) = fns["momentum"](q, dq)
-        n, p2 = fns["momentum_rate_free"](q, dq)
+        n, p2, _ = fns["momentum_rate_free"](q, dq)
         np.testing.assert_allclose(pm, model.mass_matrix(q) @ dq, rtol=0, atol=1e-13)
         np.testing.assert_array_equal(pm, p2)
         assert pm.sum() == pytest.approx(model.angular_momentum(q, dq), rel=1e-13, abs=1e-13)
@@ -137,7 +137,7 @@ def test_momentum_rate_along_a_trajectory(model, fns):
     h, worst, scale = 1e-4, 0.0, 0.0
     for t in np.linspace(0.01, 0.39, 39):
         x = sol.sol(t)
-        n, _ = fns["momentum_rate_free"](x[:5], x[5:])
+        n, _, _ = fns["momentum_rate_free"](x[:5], x[5:])
         fd = (-p_at(t + 2 * h) + 8 * p_at(t + h) - 8 * p_at(t - h) + p_at(t - 2 * h)) / (12 * h)
         want = B @ (u + tau) + n
         worst, scale = max(worst, np.abs(fd - want).max()), max(scale, np.abs(want).max())
@@ -145,9 +145,10 @@ def test_momentum_rate_along_a_trajectory(model, fns):
     assert worst <= 1e-5 * scale, (worst, scale)
 
 
-def joint_torques_from_r(r) -> np.ndarray:
-    """The mapping the doc of rabbit_momentum_rate_free states: d = B^+ r, written out."""
-    rb = r - r.mean()
+def joint_torques_from_r(r, c) -> np.ndarray:
+    """The mapping the doc of rabbit_momentum_rate_free states: r = B d + c a solved for d
+    (a = 1^T r / 1^T c, then B^+ of the rest), written out."""
+    rb = r - (r.sum() / c.sum()) * c
     return np.array([-rb[0], -(rb[0] + rb[1]), -(rb[3] + rb[4]), -rb[4]])
 
 
@@ -164,7 +165,7 @@ def test_momentum_observer_converges_at_the_rate_of_its_gain(model, fns):
 
     def rhs(_t, x):
         q, dq, integral = x[:5], x[5:10], x[10:]
-        n, pm = fns["momentum_rate_free"](q, dq)
+        n, pm, _ = fns["momentum_rate_free"](q, dq)
         r = K * (pm - p0 - integral)
         ddq = model.forward_dynamics(q, dq, u, tau)
         return np.concatenate([dq, ddq, B @ u + n + r])
@@ -175,16 +176,57 @@ def test_momentum_observer_converges_at_the_rate_of_its_gain(model, fns):
     assert sol.success
     worst = 0.0
     for t, x in zip(sol.t, sol.y.T):
-        r = K * (fns["momentum_rate_free"](x[:5], x[5:10])[1] - p0 - x[10:])
+        _, pm, c = fns["momentum_rate_free"](x[:5], x[5:10])
+        r = K * (pm - p0 - x[10:])
         want = B @ tau * (1 - np.exp(-K * t))
         worst = max(worst, np.abs(r - want).max())
-        np.testing.assert_allclose(np.linalg.pinv(B) @ r, joint_torques_from_r(r), atol=1e-10)
+        np.testing.assert_allclose(np.linalg.pinv(B) @ r, joint_torques_from_r(r, c), atol=1e-9)
     assert worst <= 1e-6 * np.abs(B @ tau).max(), worst
-    d_end = joint_torques_from_r(r)
+    d_end = joint_torques_from_r(r, c)
     np.testing.assert_allclose(d_end, tau * (1 - np.exp(-K * 0.3)), rtol=1e-6)
     # the relabeling at impact: R B d = B (d4, d3, d2, d1)
     d = rng.standard_normal(4)
     np.testing.assert_array_equal(model.relabel_matrix @ B @ d, B @ d[::-1])
+
+
+def test_slide_direction_is_M_times_the_com_jacobian(model, fns):
+    """c = M dx_com/dq: central differences of the numpy COM (conftest's kinematics)."""
+    p = model.params
+    m, coeff = link_masses(p), point_coefficients(p)
+
+    def x_com(q):
+        return sum(m[i] * (coeff[link] @ e(q))[0] for i, link in enumerate(LINKS)) / m.sum()
+
+    rng = np.random.default_rng(195)
+    for _ in range(10):
+        q = random_configuration(rng)
+        c = fns["momentum_rate_free"](q, np.zeros(5))[2]
+        fd = np.array([(x_com(q + h) - x_com(q - h)) / 2e-6 for h in 1e-6 * np.eye(5)])
+        assert _rel(c, m.sum() * fd) <= 1e-8
+
+
+def test_the_observer_separates_a_slide_from_a_joint_disturbance(model, fns):
+    """Along the sliding dynamics (rabbit_sliding_dynamics: any foot velocity, friction of
+    either sign) the pinned model's momentum residual dp/dt - B u - n is B tau - c ddx_f;
+    the doc's mapping recovers tau from it exactly, where B^+ alone (1^T r dropped) does not.
+    (The velocity terms in dx_f cancel: dc/dq = M d^2 x_com/dq^2 is symmetric.)"""
+    B = model.input_matrix
+    rng = np.random.default_rng(196)
+    worst, plain = 0.0, 0.0
+    for _ in range(50):
+        q, dq = random_configuration(rng), random_velocity(rng, 3.0)
+        u, tau = rng.uniform(-80, 80, 4), rng.uniform(-100, 100, 4)
+        mu_s = rng.choice([-1.0, 1.0]) * rng.uniform(0.1, 0.9)
+        ddq, ddxf, _, _ = fns["sliding_dynamics"](q, dq, u, tau, np.array([mu_s]))
+        n, _, c = fns["momentum_rate_free"](q, dq)
+        C, G = model.coriolis_matrix(q, dq), model.gravity_vector(q)
+        # dp/dt = dD/dt dq + D ddq = n + h + D ddq (h = C dq + G), less B u + n
+        r = C @ dq + G + model.mass_matrix(q) @ ddq - B @ u
+        np.testing.assert_allclose(r, B @ tau - c * float(ddxf[0]), atol=1e-9 * np.abs(r).max())
+        worst = max(worst, np.abs(joint_torques_from_r(r, c) - tau).max())
+        plain = max(plain, np.abs(np.linalg.pinv(B) @ r - tau).max())
+    assert worst <= 1e-9 * 100, worst
+    assert plain > 1.0, plain  # the slide's part would be taken for joint torque
 
 
 # ---------------------------------------------------------------- 3. sliding stance foot
