@@ -74,7 +74,7 @@ demo: setup
 	$(BIN)/python -m rabbit.simulate --scenario paper-step --out $(OUT)/paper-step
 	$(BIN)/python -m rabbit.simulate --scenario paper-sine --out $(OUT)/paper-sine
 	@echo "figures, animation and results: $(OUT)/paper-step/ and $(OUT)/paper-sine/"
-	@echo "  (gait family, M = 5, 150 N m limit, strict friction cone mu = 0.7)"
+	@echo "  (gait family, M = 5, 150 N m limit, stick-slip contact mu = 0.7, one-tick disturbance observer, torque filter)"
 
 bench: setup
 	$(BIN)/python -m bench

@@ -144,13 +144,13 @@ typedef struct {
    * is replaced by the closest one with |u_i| <= torque_limit, stance F_n >= filter_normal_min
    * and |F_t| <= friction_margin * friction * F_n (the controller's model at the measured
    * state); when it acts, the integrated u restarts from the applied torque (anti-windup). */
-  int torque_filter;          /* 1: on; 0: off (the plant clips u, the integrator winds up) */
+  int torque_filter;          /* 1: on (default); 0: off (the plant clips u, the integrator winds up) */
   double filter_normal_min;   /* the filter's normal-force margin [N] (not the fall's) */
   double friction_margin;     /* mu_c = friction_margin * friction (<= 0 or no friction: no cone) */
   /* The generalized-momentum observer (rabbit_walk_robust.c): r = K_O (p - p0 - int (B u +
    * n + r) dt) estimates B tau_dist; its joint torque dhat = B^+ r is taken off the low
    * level's u before the filter (applied = filter(u - dhat)). Reset at each impact. */
-  double observer_gain;       /* K_O [1/s]; 0: off; K_O dt <= 1 */
+  double observer_gain;       /* K_O [1/s]; 0: off; K_O dt <= 1; default 1000 = 1 / dt */
   int record;                 /* 1: one sample per tick into out->samples; 0: steps only */
   /* ---- knobs */
   rabbit_walk_knob_map knob_map;

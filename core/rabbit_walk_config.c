@@ -26,10 +26,10 @@ static void default_low_level(rabbit_walk_config* cfg) {
   cfg->friction = 0.7;
   cfg->contact = RABBIT_WALK_CONTACT_SLIP;
   cfg->max_slip = 0.02;
-  cfg->torque_filter = 0;
+  cfg->torque_filter = 1;
   cfg->filter_normal_min = 20.0;
   cfg->friction_margin = 0.9;
-  cfg->observer_gain = 0.0;
+  cfg->observer_gain = 1000.0; /* 1 / dt: the one-tick observer (docs/control.md) */
   cfg->record = 1;
   cfg->knob_map = RABBIT_WALK_KNOBS_FAMILY;
   cfg->active[0] = 1;

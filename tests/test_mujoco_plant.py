@@ -106,6 +106,32 @@ def test_low_friction_is_a_slip(family):
     assert out.fall.step == 0
 
 
+@pytest.mark.parametrize("mu", [0.30, 0.32])
+def test_rigid_stick_slip_and_mujoco_agree_on_a_sliding_stance(family, mu):
+    """Below the gait's stance friction ratio (0.34, late in the step), with the bare low
+    level (no filter, no observer) and contact "slip" on both plants: the stance foot starts
+    to slide late in step 0, backwards, and soon after loses its load. The rigid plant's
+    stick-slip judge (rigid Coulomb contact) and MuJoCo's soft contact agree on when the
+    foot starts to slide (|dx_f| past SLIP_SPEED) to 2 ms (measured: 1 ms or less) and end
+    the walk the same way; MuJoCo's foot sphere unloads a little sooner than the rigid
+    foot's F_n crosses zero, within 15 ms (measured 5-9 ms)."""
+    rigid = _walker(family, friction=mu).run(3)
+    foot = rigid.samples["stance_foot"]
+    moving = np.flatnonzero(np.abs(foot[:, 1]) > SLIP_SPEED)
+    assert moving.size, "the rigid stance foot must slide"
+    t_slide = float(rigid.samples["t"][moving[0]])
+    assert foot[-1, 0] - foot[0, 0] < -1e-4  # backwards, by most of a millimetre
+    out = run_mujoco(_walker(family, friction=mu), family.library.params, 3, friction=mu,
+                     contact="slip")  # fmt: skip
+    slips = [e["time"] for e in out.events if e["kind"] == "slip"]
+    print(f"mu {mu}: slide {t_slide:.3f} / {slips[:1]} s, fall {rigid.fall} / {out.fall}")
+    assert slips and abs(slips[0] - t_slide) <= 2e-3
+    assert rigid.fall is not None and out.fall is not None
+    assert rigid.fall.cause == out.fall.cause == "normal_force"
+    assert rigid.fall.step == out.fall.step == 0
+    assert 0.0 <= rigid.fall.time - out.fall.time <= 15e-3
+
+
 def test_engine_in_a_scenario_file(tmp_path):
     path = tmp_path / "s.toml"
     text = (REPO / "rabbit" / "scenarios" / "paper-step.toml").read_text()

@@ -91,23 +91,38 @@ BAD_PLANT = {
 }
 
 
+@requires_gcc
 def test_low_level_robustness_keys_are_read_and_mapped(tmp_path):
+    """A scenario without [low_level] gets the C core's defaults (rabbit_walk_default_config:
+    the torque filter on, the one-tick observer K_O = 1 / dt); given keys are mapped."""
+    from rabbit.gait import load_gait
+    from rabbit.walk import Core
+    from rabbit.walk.core import Config
     from rabbit.walk_config import hybrid_options
 
+    c = Config(Core.of(load_gait("family").library))
     sc = _load(tmp_path, "")
     ll = sc.low_level
     assert (ll.torque_filter, ll.normal_force_min, ll.friction_margin, ll.observer_gain) == (
-        False, 20.0, 0.9, 0.0
+        bool(c["torque_filter"]), c["filter_normal_min"], c["friction_margin"], c["observer_gain"]
     )  # fmt: skip
+    assert ll.observer_gain * ll.dt == 1.0 and ll.torque_filter
+    o = hybrid_options(sc)
+    assert (o.torque_filter, o.observer_gain) == (True, ll.observer_gain)
     sc = _load(
         tmp_path,
-        "[low_level]\ntorque_filter = true\nnormal_force_min = 30\nfriction_margin = 0.8\n"
+        "[low_level]\ntorque_filter = false\nnormal_force_min = 30\nfriction_margin = 0.8\n"
         "observer_gain = 200\n",
     )
     o = hybrid_options(sc)
     assert (o.torque_filter, o.filter_normal_min, o.friction_margin, o.observer_gain) == (
-        True, 30.0, 0.8, 200.0
+        False, 30.0, 0.8, 200.0
     )  # fmt: skip
+
+
+def test_the_default_observer_gain_with_a_longer_tick_says_what_to_set(tmp_path):
+    with pytest.raises(ScenarioError, match=r"observer_gain.*the default.*observer_gain = 500"):
+        _load(tmp_path, "[low_level]\ndt = 0.002\n")
 
 
 BAD_LOW_LEVEL = {

@@ -75,6 +75,31 @@ def test_the_paper_pulses_make_the_foot_slide_and_stick_again(tmp_path):
 
 
 @requires_gcc
+def test_the_one_tick_observer_reads_a_pulse_not_the_slide_it_starts():
+    """paper-disturbance's first pulse (+100 N m on all joints from the start of step 30) with
+    the default one-tick observer (K_O = 1 / dt): the onset makes the stance foot slide, and
+    the observer's estimate stays the pulse, within 15 N m once it has caught up (two ticks
+    after the onset), and never much above it. Before the slide was taken off the residual
+    (rabbit_momentum_rate_free's c), the slide's onset and stick read as 800-1,300 N m."""
+    from rabbit.scenario import LowLevel
+    from rabbit.study import closed_loop
+
+    sc = load_scenario("paper-disturbance")
+    ll = dataclasses.replace(sc.low_level, observer_gain=LowLevel().observer_gain)
+    assert ll.observer_gain * ll.dt == 1.0
+    out = closed_loop.walker(dataclasses.replace(sc, low_level=ll)).run(31)
+    assert out.fall is None, out.fall
+    s = out.samples
+    on = np.flatnonzero((s["step"] == 30) & (s["tau"][:, 0] == 100.0))
+    assert on.size > 50 and np.all(np.diff(on) == 1)
+    slid = np.abs(np.diff(s["stance_foot"][on[0] : on[-1] + 2, 0])).sum()
+    assert slid > 1e-6, slid  # the onset slides the foot (measured 0.08 mm; stuck: 0.0)
+    dhat = s["dhat"][on]
+    assert np.abs(dhat).max() <= 130.0, np.abs(dhat).max()
+    np.testing.assert_allclose(dhat[2:], 100.0, atol=15.0)
+
+
+@requires_gcc
 def test_slip_mode_with_enough_friction_is_the_stuck_walk(lib, beta, orbit):
     """mu above both orbit ratios: nothing slides, and the walk is the unchecked one bit for
     bit (the judge adds no work while the foot is stuck)."""

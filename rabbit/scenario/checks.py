@@ -128,7 +128,13 @@ def _check_table(path, name, obj) -> None:
             path,
             "low_level.observer_gain",
             f"must be <= 1 / dt = {1 / obj.dt:g} 1/s (the observer's discrete update), "
-            f"got {obj.observer_gain:g}",
+            f"got {obj.observer_gain:g}"
+            + (
+                " (the default, made for dt = 0.001 s): set it too, e.g. "
+                f"observer_gain = {1 / obj.dt:g}"
+                if obj.observer_gain == LowLevel.observer_gain
+                else ""
+            ),
         )
     if isinstance(obj, LowLevel) and not 0 < obj.friction_margin <= 1:
         raise _err(

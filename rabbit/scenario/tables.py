@@ -140,20 +140,22 @@ class LowLevel:
     is the one closest to the low level's with |u_i| <= the plant's torque_limit, stance normal
     force >= normal_force_min [N] and |F_t| <= friction_margin * friction * F_n (on the
     controller's model at the measured state), and the integrated u restarts from it when the
-    filter or the limit acted (anti-windup). Off: the plant clips u and the integrator winds up.
+    filter or the limit acted (anti-windup). On by default; off: the plant clips u and the
+    integrator winds up.
     observer_gain [1/s]: K_O of the generalized-momentum disturbance observer (0: off); its
     estimate of the joint disturbance is taken off the low level's torque before the filter,
-    and it is reset at each impact (docs/control.md). K_O dt <= 1.
+    and it is reset at each impact (docs/control.md). K_O dt <= 1; the default 1000 = 1 / dt
+    at the default tick is the one-tick observer (the estimate is the last tick's disturbance).
     """
 
     dt: float = 1e-3
     substeps: int = 1
     eps: float = DEFAULT_EPS
     reinit_u_at_impact: bool = True
-    torque_filter: bool = False
+    torque_filter: bool = True
     normal_force_min: float = 20.0
     friction_margin: float = 0.9
-    observer_gain: float = 0.0
+    observer_gain: float = 1000.0
     k: tuple[float, ...] = PAPER_GAINS[0]
     lambda1: tuple[float, ...] = PAPER_GAINS[1]
     lambda2: tuple[float, ...] = PAPER_GAINS[2]

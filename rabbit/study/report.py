@@ -85,7 +85,7 @@ def figures(rows: list[dict], kind, out: Path) -> list[Path]:
     paths = []
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    for name, rs in groups.items():
+    for k, (name, rs) in enumerate(groups.items()):
         block = survival_block(rs)
         t = block["classes"]
         x = np.array([c["class"] for c in t])
@@ -94,26 +94,30 @@ def figures(rows: list[dict], kind, out: Path) -> list[Path]:
         hi = np.array([c["ci95"][1] for c in t])
         label = f"{kind.series} = {name}" if kind.series else "survival rate (95 % Wilson CI)"
         yerr = np.clip([p - lo, hi - p], 0.0, None)
-        ax.errorbar(x, p, yerr=yerr, fmt="o-", capsize=3, label=label)
+        line = ax.errorbar(x, p, yerr=yerr, fmt="o-", capsize=3, label=label)
+        color = line[0].get_color()
+        below = k % 2 == 1  # a second series labels its classes below the points
         for xi, pi, c in zip(x, p, t):
             ax.annotate(
                 f"{c['survived']}/{c['trials']}",
                 (xi, pi),
                 textcoords="offset points",
-                xytext=(0, 7),
+                xytext=(0, -13 if below else 7),
                 ha="center",
                 fontsize=7,
+                color=color,
             )
         v = block["magnitude_50"]["value"]
         if v is not None:
-            ax.axvline(v, ls="--", lw=0.8, color="gray")
+            ax.axvline(v, ls="--", lw=0.8, color=color)
+            who = f"{name}: " if kind.series else ""
             ax.annotate(
-                f"50 % at {v:.1f}{unit}",
+                f"{who}50 % at {v:.1f}{unit}",
                 (v, 0.5),
                 textcoords="offset points",
-                xytext=(5, -12),
+                xytext=(5, 8 + 12 * k),
                 fontsize=8,
-                color="gray",
+                color=color,
             )
     ax.axhline(0.5, ls=":", lw=0.8, color="gray")
     ax.set_ylim(-0.05, 1.1)
