@@ -8,7 +8,12 @@ A knob map turns a knob vector k into an impact-invariant beta with F(k) and dF/
   [rad], step length offset [m]) from the family's interpolated member at that pace.
 
 `valid(k)` is the knob domain (torso angle and step length inside the scenario's bounds,
-the pace inside the members' range) and the orbit's validity verdict.
+the pace inside the members' range) and the orbit's validity verdict. On a family the
+domain's bounds (`torso_bounds`, `step_bounds`) are the scenario's widened to contain the
+family's own gaits along the pace: a member is an optimized gait of its robot, made under
+the optimizer's bounds (step length 0.25-0.9 m), so the scenario's box limits what the
+offsets add, not the family (docs/own-robot.md, section 6). The C core gets the same
+bounds (rabbit.walk_config).
 """
 
 from __future__ import annotations
@@ -31,6 +36,11 @@ class KnobPoint:
     beta: np.ndarray
 
 
+def _covering(bounds, span: tuple[float, float]) -> tuple[float, float]:
+    """The interval `bounds` widened to contain `span` (unchanged where it already does)."""
+    return min(float(bounds[0]), span[0]), max(float(bounds[1]), span[1])
+
+
 class GaitKnobs:
     """k = (torso angle at impact, step length) on the characterization map of one gait."""
 
@@ -41,6 +51,8 @@ class GaitKnobs:
         self.library = gait.library
         self.M = gait.M
         self.scales = np.array(params.knob_scales, dtype=float)
+        self.torso_bounds = tuple(params.torso_bounds)
+        self.step_bounds = tuple(params.step_bounds)
 
     def start(self) -> np.ndarray:
         return self.gait.nominal_characterization().copy()
@@ -60,7 +72,7 @@ class GaitKnobs:
         return {"beta_c": np.asarray(K, dtype=float).reshape(-1, 2)}
 
     def in_domain(self, k) -> bool:
-        (t_lo, t_hi), (s_lo, s_hi) = self.p.torso_bounds, self.p.step_bounds
+        (t_lo, t_hi), (s_lo, s_hi) = self.torso_bounds, self.step_bounds
         return bool(t_lo <= k[0] <= t_hi and s_lo <= k[1] <= s_hi)
 
     def valid(self, k) -> bool:
@@ -77,6 +89,8 @@ class FamilyKnobs:
         self.library = family.library
         self.M = family.M
         self.scales = np.array([params.pace_scale, *params.knob_scales], dtype=float)
+        self.torso_bounds = _covering(params.torso_bounds, family.chart_bounds(3))
+        self.step_bounds = _covering(params.step_bounds, family.chart_bounds(0))
 
     def start(self) -> np.ndarray:
         return self.family.nominal_knobs()
@@ -102,7 +116,7 @@ class FamilyKnobs:
         if not lo <= k[0] <= hi:
             return False
         phys = self.family.physical(k)
-        (t_lo, t_hi), (s_lo, s_hi) = self.p.torso_bounds, self.p.step_bounds
+        (t_lo, t_hi), (s_lo, s_hi) = self.torso_bounds, self.step_bounds
         return bool(t_lo <= phys["torso"] <= t_hi and s_lo <= phys["step_length"] <= s_hi)
 
     def valid(self, k) -> bool:

@@ -71,8 +71,8 @@ def reachable_range(knobs: KnobMap, active: tuple[str, ...], params: HighLevel, 
         return along(names.index("step_length"), 0.002)
     gait = knobs.gait
     bc = k0
-    torso = np.linspace(*params.torso_bounds, 2 * n + 1) if "torso" in active else bc[:1]
-    steps = np.linspace(*params.step_bounds, 2 * n + 1)
+    torso = np.linspace(*knobs.torso_bounds, 2 * n + 1) if "torso" in active else bc[:1]
+    steps = np.linspace(*knobs.step_bounds, 2 * n + 1)
     at = sweep(gait, np.union1d(torso, bc[:1]), np.union1d(steps, bc[1:2]))
     region = at.connected_valid()
     return {

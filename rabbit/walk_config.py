@@ -117,8 +117,8 @@ def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachab
     cfg["active"] = [1 if n in sc.knobs else 0 for n in knobs.names]
     cfg["k0"] = knobs.start()
     cfg["knob_scales"] = knobs.scales
-    cfg["torso_bounds"] = hp.torso_bounds
-    cfg["step_bounds"] = hp.step_bounds
+    cfg["torso_bounds"] = knobs.torso_bounds  # the scenario's, on a family widened to
+    cfg["step_bounds"] = knobs.step_bounds  # contain its gaits (rabbit.knobs)
     cfg["limits"] = Limits().as_array()
     if isinstance(knobs, FamilyKnobs):
         fam = knobs.family

@@ -164,3 +164,21 @@ def test_any_subset_of_family_knobs_regulates(family, active):
     moved = np.flatnonzero(np.abs(k[-1] - k[0]) > 1e-9)
     assert set(moved) <= {knobs.names.index(n) for n in active}
     assert walker.valid(k[-1])
+
+
+def test_the_knob_domain_contains_the_familys_own_gaits(family):
+    """A scenario box narrower than the family (step length >= 0.42 m, where the family's
+    slow members walk 0.38-0.42 m steps) cuts off neither the reachable range nor the walk:
+    the domain is widened to the family's extreme step length (the spline's exact extremum,
+    above which a dense sample of the chart never goes), in Python and in the C core, and a
+    0.45 m/s demand is walked there without saturating."""
+    lo, hi = family.chart_bounds(0)
+    dense = family.chart_array(np.linspace(*family.pace_range, 20001))[:, 0]
+    assert lo <= dense.min() <= lo + 1e-9 and hi - 1e-9 <= dense.max() <= hi
+    assert lo < 0.42 < hi < 0.9
+    walker, knobs, reachable = _walker(family, v=0.45, step_bounds=(0.42, 0.9))
+    assert knobs.step_bounds == (lo, 0.9) and knobs.torso_bounds == (1.1, 2.2)
+    assert reachable["speed_min"] == pytest.approx(family.pace_range[0], abs=1e-6)
+    out = _walk(walker, 40)
+    assert out.steps[-1]["v_recommended"] == pytest.approx(0.45, rel=2e-3)
+    assert out.steps[-10:]["saturated"].sum() == 0

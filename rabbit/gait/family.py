@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.interpolate import PPoly
 
 from .._library import Library, load_library
 from .model_record import check_gait_model
@@ -129,6 +130,16 @@ class GaitFamily:
         """c(pace) and dc/dpace of the interpolant (pace clipped to the members' range)."""
         p = float(np.clip(pace, *self.pace_range))
         return self._interp(p), self._slope(p)
+
+    def chart_bounds(self, index: int) -> tuple[float, float]:
+        """The least and greatest value of chart component `index` (0: step length [m], 3:
+        torso angle at impact [rad]) over the pace range: the spline's values at the knots
+        and at the interior extrema of its cubic pieces."""
+        piece = PPoly(self._interp.c[:, :, index], self._interp.x)
+        turns = piece.derivative().roots(extrapolate=False)
+        paces = np.concatenate([self.speeds, turns[np.isfinite(turns)]])
+        values = piece(paces)
+        return float(values.min()), float(values.max())
 
     def chart_array(self, paces) -> np.ndarray:
         """c(pace) for an array of paces (n x chart size), paces clipped to the range."""

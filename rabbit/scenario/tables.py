@@ -66,7 +66,8 @@ class HighLevel:
     knob_scales (torso [rad], step length [m]) and pace_scale [m/s]: units of the
     pseudo-inverse over several knobs; torso_bounds [rad], step_bounds [m]: the knob domain
     in absolute torso angle at impact and step length (a torso lean beyond about 0.6 rad or
-    step lengths outside it are not sensible even where the margins allow them).
+    step lengths outside it are not sensible even where the margins allow them); on a gait
+    family widened to contain the family's own gaits along the pace (rabbit.knobs).
     The reference of the law (docs/control.md, "High level"): the demand is clamped to the
     reachable range and shaped by two cascaded critically damped filters of time constant
     demand_filter [s] (0: off); led by lead x T_h, with
