@@ -136,11 +136,9 @@ class _Solver:
         route from z0 (solve_at) decides, as without a start."""
         prob, target = self.problem(speed)
         if start is not None and start[1] is not None:
-            found = solve_near(prob, np.asarray(start[0]), start[1], speed, z_ref=z0)
-            if found is not None:
-                m, _ = _checked(prob, target, *found)
-                if m is not None:
-                    return m, found[0]
+            m = self.member_near(z0, speed, start)
+            if m is not None:
+                return m, np.array(m.z)
         what = f"family member {speed:.4f} m/s"
         z2, duals = solve_at_with_duals(prob, z0, speed, what, z_ref=z0)
         m, failures = _checked(prob, target, z2, duals)
@@ -149,6 +147,14 @@ class _Solver:
                 f"member at {speed:.4f} m/s fails the fine grid: {failures}"
             )
         return m, z2
+
+    def member_near(self, z0: np.ndarray, speed: float, start: tuple) -> Member | None:
+        """The member at `speed` pulled toward z0 by the warm-started hard solve from
+        start = (z, duals) alone: a member on the branch of solutions through start, or
+        None where that solve fails or its optimum fails the fine grid."""
+        prob, target = self.problem(speed)
+        found = solve_near(prob, np.asarray(start[0]), start[1], speed, z_ref=z0)
+        return None if found is None else _checked(prob, target, *found)[0]
 
 
 def _checked(prob: GaitProblem, target: GaitTarget, z: np.ndarray, duals) -> tuple:
