@@ -11,8 +11,15 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from rabbit.gait.family_members import _Solver  # noqa: E402
-from rabbit.gait.family_optimize import FamilyTarget, build_family, write_members  # noqa: E402
+from rabbit._library import load_library  # noqa: E402
+from rabbit.gait import Gait  # noqa: E402
+from rabbit.gait.family_members import _ladder, _Solver, continue_branch  # noqa: E402
+from rabbit.gait.family_optimize import (  # noqa: E402
+    FamilyTarget,
+    backward,
+    build_family,
+    write_members,
+)
 from rabbit.gait.optimize import GAITS_DIR, TARGETS, free_data_vector, optimize  # noqa: E402
 
 
@@ -68,3 +75,34 @@ def test_the_warm_started_route_finds_the_elastic_routes_member():
     cold, _ = solver.member(ref, warm.speed)
     assert np.abs(np.array(again.beta) - np.array(cold.beta)).max() < 1e-7
     assert np.abs(np.array(again.beta) - np.array(warm.beta)).max() > 1e-6  # it moved
+
+
+def test_from_the_top_down_the_members_follow_one_branch():
+    """rabbit-uniform's ladder up from 1.0 m/s follows a branch of optima that folds just
+    above 1.5 m/s: the warm start at 1.55 fails and the elastic route lands on the branch
+    that reaches the top, a jump in z three times the other rungs' (per m/s). Re-solved
+    from the top down (backward), every member lies on that branch: no rung is a jump, and
+    each member is valid on the 65-node check."""
+    family = replace(FamilyTarget(model="rabbit-uniform"), bottom=1.0, top=1.55)
+    solver = _Solver(family)
+    start = np.array(json.loads((GAITS_DIR / "low-torque.json").read_text())["beta"])
+    m0, z0 = solver.member(free_data_vector(start), 1.0)
+    ladder = [
+        m0,
+        *continue_branch(solver, z0, _ladder(1.0, 1.55, family), lambda m: None, duals=m0.duals),
+    ]
+    lines: list[str] = []
+    down = backward(ladder, family, lines.append, solver)
+
+    def rates(members):  # |z_i+1 - z_i| / (v_i+1 - v_i) along the ladder
+        z = np.array([m.z for m in members])
+        v = np.array([m.speed for m in members])
+        return np.linalg.norm(np.diff(z, axis=0), axis=1) / np.diff(v)
+
+    assert [m.speed for m in down] == pytest.approx([m.speed for m in ladder], abs=1e-8)
+    up = rates(ladder)
+    assert up.max() > 3 * np.median(up), up  # the jump onto the other branch
+    assert rates(down).max() < 1.5 * np.median(rates(down)), rates(down)
+    assert len([line for line in lines if "from the top down: member" in line]) == len(down) - 1
+    library = load_library("rabbit-uniform")  # the compiled verdict, not the optimizer's
+    assert all(Gait(np.array(m.beta), library=library).margins().valid for m in down)

@@ -36,6 +36,7 @@ __all__ = [
     "FAMILIES",
     "FamilyTarget",
     "Member",
+    "backward",
     "build_family",
     "continue_branch",
     "delta2_bound",
@@ -118,11 +119,43 @@ def _branches(family, solver, z0, log, pool, duals=None) -> tuple[list, dict[str
     return [m for e in ladders for m in results[e][0]], {e: results[e][1] for e in ladders}
 
 
+def backward(members: list[Member], family: FamilyTarget, log=print, solver=None) -> list:
+    """The ladder's members re-solved from the top down, each warm-started at the member
+    above it and pulled toward it (_Solver.member_near), as far down as that succeeds.
+
+    Where the upward ladder's warm start fails, the elastic route may land on another
+    branch of optima (rabbit-uniform at 1.55 m/s: 0.52 away in z, where neighbouring rungs
+    are 0.12-0.17 apart): the branch below it folds a little above, and the family bends
+    from one branch to the other within a segment or two (|d beta / d pace| 3.5 against
+    <= 1.3 elsewhere), a shape change the closed loop crosses in a few hundredths of a
+    second and the low level cannot follow (the stance foot lifts). From the top down the
+    members follow the branch that reaches the top, continuously; below the point where
+    that branch ends (the warm start fails), the members of the ladder are kept."""
+    solver = solver or _Solver(family)
+    members = list(members)
+    above = members[-1]
+    for i in range(len(members) - 2, -1, -1):
+        m = members[i]
+        new = solver.member_near(np.array(above.z), m.speed, (above.z, above.duals))
+        if new is None:
+            log(f"[family]   from the top down: no member at {m.speed:.4f} m/s on that branch")
+            break
+        moved = np.linalg.norm(np.array(new.z) - np.array(m.z))
+        log(f"[family]   from the top down: member {m.speed:.4f} m/s moved {moved:.3g}")
+        members[i] = above = new
+    return members
+
+
+def _backward_job(members: list[Member], family: FamilyTarget) -> list[Member]:
+    return backward(members, family, lambda line: print(line, flush=True), _worker_solver(family))
+
+
 def optimize_members(
     family: FamilyTarget, log=print, solver: _Solver | None = None, pool=None
 ) -> tuple[list[Member], dict[str, str]]:
     """The ladder: start member, then the upward and downward branches (in parallel on
-    `pool`, a two-process executor, when given); also why each branch stopped."""
+    `pool`, a two-process executor, when given), then the members re-solved from the top
+    down (`backward`); also why each branch stopped."""
     start = np.array(json.loads((GAITS_DIR / f"{family.start_from}.json").read_text())["beta"])
     solver = solver or _Solver(family)
     log(
@@ -134,7 +167,10 @@ def optimize_members(
         z_start = robust_start(family, z_start, log)
     m0, z0 = solver.member(z_start, family.start_speed)
     branch_members, ends = _branches(family, solver, z0, log, pool, m0.duals)
-    return sorted([m0, *branch_members], key=lambda m: m.speed), ends
+    members = sorted([m0, *branch_members], key=lambda m: m.speed)
+    if pool is None:
+        return backward(members, family, log, solver), ends
+    return pool.submit(_backward_job, members, family).result(), ends
 
 
 def refine(
