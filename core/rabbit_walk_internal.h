@@ -162,6 +162,10 @@ int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed);
 int rabbit_wi_held_reaction(rabbit_walk* w, const double* x, double* grf);
 /* At an impact: the observer is reset (restarts at the next tick), the hold ends. */
 void rabbit_wi_low_level_impact(rabbit_walk* w);
+/* Right after an impact (x: the post-impact state with the re-initialized u), with
+ * cfg.torque_filter: the filter on u (the observer's estimate is 0 after its reset), the
+ * anti-windup and the hold for the rest of the tick, as at a tick start; else nothing. */
+int rabbit_wi_low_level_after_impact(rabbit_walk* w, double* x);
 
 /* ---- rabbit_walk_slip.c */
 /* The stick-slip judge is on: contact SLIP, mu > 0 and a plant that can slide. */

@@ -163,6 +163,7 @@ static int tick_impact(rabbit_walk* w, double t_imp, double s, long n_steps, int
   if ((rc = impact(w, t_imp, xm, beta_m, mm.foot_p[0], r, xp, &slip)) != 0) return rc;
   *closed = 1;
   rabbit_wi_low_level_impact(w);
+  if ((rc = rabbit_wi_low_level_after_impact(w, xp)) != 0) return rc;
   rabbit_wi_contact_new_step(w);
   if ((rc = rabbit_wi_observe(w, xp, beta_m, d->dbeta, &mp)) != 0) return rc;
   rabbit_wi_stats_add(w, xp + 10, &mp);

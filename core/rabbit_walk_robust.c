@@ -130,6 +130,31 @@ int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed) {
   return 0;
 }
 
+int rabbit_wi_low_level_after_impact(rabbit_walk* w, double* x) {
+  rabbit_walk_data* d = &w->data;
+  rabbit_walk_stats* s = &d->stats;
+  double u[RABBIT_NU], c[RABBIT_NU];
+  int i, st, rc;
+  if (!w->model.cfg.torque_filter) return 0;
+  if ((rc = apply_limits(w, x, x + 10, u, &st)) != 0) return rc; /* dhat = 0: just reset */
+  for (i = 0; i < RABBIT_NU; ++i) {
+    s->peak_abs_u_cmd = fmax(s->peak_abs_u_cmd, fabs(x[10 + i]));
+    s->peak_abs_u = fmax(s->peak_abs_u, fabs(u[i]));
+  }
+  if (st == RABBIT_TF_INACTIVE) return 0;
+  if (st == RABBIT_TF_ACTIVE || st == RABBIT_TF_INFEASIBLE) s->filter_ticks += 1;
+  memcpy(x + 10, u, sizeof u); /* anti-windup, as at a tick start */
+  rabbit_wi_applied_torque(&w->model, x + 10, c);
+  d->holding = 0;
+  for (i = 0; i < RABBIT_NU; ++i) {
+    d->u_hold[i] = u[i] - c[i];
+    d->holding |= d->u_hold[i] != 0.0;
+  }
+  memcpy(d->u_applied, u, sizeof u);
+  input_map(u, d->obs_Bu);
+  return 0;
+}
+
 int rabbit_wi_held_reaction(rabbit_walk* w, const double* x, double* grf) {
   const rabbit_walk_data* d = &w->data;
   double F0[2], Fu[2 * RABBIT_NU];

@@ -88,3 +88,32 @@ def test_a_single_gait_optimized_for_a_model_runs_on_it_only(tmp_path, uniform_m
     assert load_gait(str(path), model="rabbit-uniform").library is uniform_model.library
     with pytest.raises(GaitModelError):
         load_gait(str(path), model="rabbit")
+
+
+REPO = Path(__file__).resolve().parent.parent
+UNIFORM_FAMILY = REPO / "examples" / "own-robot" / "rabbit-uniform-family.json"
+
+
+def test_rabbit_uniform_walks_paper_step_on_its_own_family(uniform_model):
+    """The own-robot flow end to end on rabbit-uniform (equal links, other masses): its family
+    (examples/own-robot, optimized by `rabbit.gait optimize --model rabbit-uniform`) gives the
+    whole 0.4-1.8 m/s range, and paper-step walks all 110 steps: 1.0 m/s held, 1.8 and 1.2
+    reached, 2.0 refused at the border. Before the filter acted right after an impact it
+    fell in step 81 (the re-initialized u lifted the new stance foot within that tick)."""
+    from rabbit.simulate import simulate
+
+    summary = simulate(
+        "paper-step", gait=str(UNIFORM_FAMILY), model="rabbit-uniform", progress=False,
+        figures=False, animation=False,
+    )  # fmt: skip
+    assert not summary["fell"], summary.get("fall")
+    reach = summary["reachable"]
+    assert reach["speed_min"] == pytest.approx(0.4, abs=1e-6)
+    assert reach["speed_max"] == pytest.approx(1.8, abs=1e-6)
+    seg = summary["segments"]
+    assert [s["demand"] for s in seg] == [1.0, 1.8, 1.2, 2.0]
+    assert sum(s["steps"] for s in seg) == 110
+    assert seg[0]["settled_speed"] == pytest.approx(1.0, rel=1e-3)
+    assert seg[1]["settled_speed"] == pytest.approx(1.8, rel=0.02)
+    assert seg[2]["settled_speed"] == pytest.approx(1.2, rel=0.01)
+    assert seg[3]["settled_speed"] < 1.8 + 1e-3  # 2.0 is out of reach: held at the border
