@@ -98,10 +98,26 @@ static int apply_limits(rabbit_walk* w, const double* x, const double* cmd, doub
   return 0;
 }
 
+/* The applied torque u from x on: the plant gets clip(clip(u(t)) + u_hold) over the tick,
+ * u_hold = u - clip(x[10:14]) held (0 when neither the filter nor the limit acted). */
+static void hold(rabbit_walk* w, const double* x, const double* u) {
+  rabbit_walk_data* d = &w->data;
+  double c[RABBIT_NU];
+  int i;
+  rabbit_wi_applied_torque(&w->model, x + 10, c);
+  d->holding = 0;
+  for (i = 0; i < RABBIT_NU; ++i) {
+    d->u_hold[i] = u[i] - c[i];
+    d->holding |= d->u_hold[i] != 0.0;
+  }
+  memcpy(d->u_applied, u, RABBIT_NU * sizeof(double));
+  input_map(u, d->obs_Bu);
+}
+
 int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed) {
   rabbit_walk_data* d = &w->data;
   rabbit_walk_stats* s = &d->stats;
-  double cmd[RABBIT_NU], u[RABBIT_NU], c[RABBIT_NU];
+  double cmd[RABBIT_NU], u[RABBIT_NU];
   int i, st, rc;
   *changed = 0;
   if (!w->model.cfg.torque_filter && !(w->model.cfg.observer_gain > 0.0)) return 0;
@@ -118,22 +134,15 @@ int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed) {
     for (i = 0; i < RABBIT_NU; ++i) x[10 + i] = u[i] + d->dhat[i];
     *changed = RABBIT_WI_CHANGED_X;
   }
-  rabbit_wi_applied_torque(&w->model, x + 10, c);
-  d->holding = 0;
-  for (i = 0; i < RABBIT_NU; ++i) {
-    d->u_hold[i] = u[i] - c[i]; /* held: the plant gets clip(clip(u(t)) + u_hold) */
-    d->holding |= d->u_hold[i] != 0.0;
-  }
+  hold(w, x, u);
   if (d->holding) *changed |= RABBIT_WI_CHANGED_TORQUE;
-  memcpy(d->u_applied, u, sizeof u);
-  input_map(u, d->obs_Bu);
   return 0;
 }
 
 int rabbit_wi_low_level_after_impact(rabbit_walk* w, double* x) {
   rabbit_walk_data* d = &w->data;
   rabbit_walk_stats* s = &d->stats;
-  double u[RABBIT_NU], c[RABBIT_NU];
+  double u[RABBIT_NU];
   int i, st, rc;
   if (!w->model.cfg.torque_filter) return 0;
   if ((rc = apply_limits(w, x, x + 10, u, &st)) != 0) return rc; /* dhat = 0: just reset */
@@ -144,14 +153,7 @@ int rabbit_wi_low_level_after_impact(rabbit_walk* w, double* x) {
   if (st == RABBIT_TF_INACTIVE) return 0;
   if (st == RABBIT_TF_ACTIVE || st == RABBIT_TF_INFEASIBLE) s->filter_ticks += 1;
   memcpy(x + 10, u, sizeof u); /* anti-windup, as at a tick start */
-  rabbit_wi_applied_torque(&w->model, x + 10, c);
-  d->holding = 0;
-  for (i = 0; i < RABBIT_NU; ++i) {
-    d->u_hold[i] = u[i] - c[i];
-    d->holding |= d->u_hold[i] != 0.0;
-  }
-  memcpy(d->u_applied, u, sizeof u);
-  input_map(u, d->obs_Bu);
+  hold(w, x, u);
   return 0;
 }
 
