@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= out
 
-.PHONY: setup lock generate test lint format demo gaits bench docs clean sanitize sanitize-build
+.PHONY: setup lock generate test test-fast lint format demo gaits bench docs clean sanitize sanitize-build
 
 setup: $(STAMP)
 
@@ -38,8 +38,15 @@ lock:
 generate: setup
 	$(BIN)/python -m rabbit_codegen
 
+# Every test (what .ci/run runs); test-fast: the unit layer alone (tests/unit, under a minute).
+# The layers: tests/unit (kernels, maps, tables, binding), tests/closed_loop (runs of the C
+# core's loop, the studies), tests/cli (the commands, their files and errors) and tests/toolchain
+# (codegen, the MuJoCo export, compiling, sanitizers, the wheel, the optimizer).
 test: setup
 	$(BIN)/python -m pytest
+
+test-fast: setup
+	$(BIN)/python -m pytest tests/unit
 
 lint: setup
 	$(BIN)/ruff check codegen rabbit tests bench

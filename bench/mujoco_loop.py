@@ -3,9 +3,9 @@ default 0.1 ms): its C loop (rabbit/mujoco/c/rabbit_mj_loop.c), its Python loop 
 reference, rabbit.mujoco.plant) and bare mj_step, in C and in a Python loop.
 
 The closed loops walk the default gait family at 1.0 m/s (the test scenario of
-tests/test_mujoco_plant.py), from the start state for a fixed number of steps; their time
-per tick is the run's wall time over its control ticks (setup excluded: building the MJCF,
-the walker). Bare mj_step runs on the same exported model in blocks of 20 ms (200 steps)
+tests/closed_loop/test_mujoco_plant.py), from the start state for a fixed number of steps;
+their time per tick is the run's wall time over its control ticks (setup excluded: building
+the MJCF, the walker). Bare mj_step runs on the same exported model in blocks of 20 ms (200 steps)
 from states the C closed loop walked through (every 20th tick of its run, the stance foot
 on the floor, the motors held at the torque of that tick), so that the contacts are what
 a walking tick sees; its time per tick is ten steps'. All four are measured

@@ -210,7 +210,7 @@ def forward_dynamics_call(fn: NativeFunction):
     propagate through the IEEE arithmetic of the generated C (+, -, *, /, sin, cos, sqrt;
     no comparisons, no -ffast-math), so ddq[0] is not finite whenever an input is not. A
     non-finite ddq[0] sends the call to `fn`, which names the offending input, or returns
-    the result when the inputs were finite (tests/test_threads.py checks every entry).
+    the result when the inputs were finite (tests/unit/test_threads.py checks every entry).
 
     Buffers are per thread (and per returned function).
     """

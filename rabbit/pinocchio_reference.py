@@ -1,6 +1,6 @@
 """RABBIT as a Pinocchio model built from the same model parameters: an independent reference.
 
-Used by tests/test_pinocchio.py (D, G, C dq against CRBA, generalized gravity, RNEA) and by
+Used by tests/unit/test_pinocchio.py (D, G, C dq against CRBA, generalized gravity, RNEA) and by
 bench/ (ABA). Pinocchio (`pin` on PyPI) is optional: it is imported when a model is built.
 
 The Pinocchio model is a fixed-base planar tree in the world x-y plane (x forward, y up,

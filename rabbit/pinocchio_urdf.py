@@ -1,5 +1,5 @@
 """A walker URDF in Pinocchio with a planar root (x, z, rotation about y), and its D and G
-in rabbit's coordinates: an independent check of the URDF import (tests/test_urdf.py).
+in rabbit's coordinates: an independent check of the URDF import (tests/toolchain/test_urdf.py).
 
 Pinocchio (`pin`, optional) reads the file itself (`pin.buildModelFromUrdf(path, root)`),
 the root a composite of two prismatic joints (x, z) and a revolute about y: the planar base

@@ -1,6 +1,6 @@
 """Checks of the C core and the examples built with sanitizers (`make sanitize`; used by
-tests/test_sanitize.py): paper-step and paper-disturbance walked by examples/walker against
-steps.csv of the same Python run, two_walkers on both, the bad run files, and a fuzz of the
+tests/toolchain/test_sanitize.py): paper-step and paper-disturbance walked by examples/walker
+against steps.csv of the same Python run, two_walkers on both, the bad run files, and a fuzz of the
 run-file reader.
 
     python tests/c_checks.py BIN_DIR [--fuzz-cases N] [--fuzz-seconds S] [--seed K]

@@ -2,7 +2,7 @@
 
 The welded model (`weld_stance=True`, stance foot a pinned at the origin, no contact) has
 rabbit's single-support dynamics after the change of coordinates of rabbit.mujoco.state.
-Checks (tests/test_mujoco.py bounds each):
+Checks (tests/toolchain/test_mujoco.py bounds each):
 
 * `dynamics_errors`: D, G and the forward dynamics ddq(q, dq, u) at random states against
   `rabbit.Model`, welded model: equal to rounding (~1e-15 relative).

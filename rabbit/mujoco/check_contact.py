@@ -8,7 +8,7 @@
 * `stance_check`: single support held by contact against the pinned-foot model under the
   same feedforward torque.
 
-tests/test_mujoco.py bounds each.
+tests/toolchain/test_mujoco.py bounds each.
 """
 
 from __future__ import annotations

@@ -8,8 +8,8 @@ thresholds (rabbit.mujoco.limits). The driver returns after every touchdown (the
 callback and the step count are Python's, as in the Python loop), when a buffer is full,
 and at a fall; its events carry numbers, and the texts are written here exactly as the
 Python loop writes them. The samples, steps, contact statistics, events and fall are the
-Python loop's, bit for bit (tests/test_mujoco_cloop.py): both loops do the same floating-
-point operations in the same order (rabbit.mujoco.state).
+Python loop's, bit for bit (tests/closed_loop/test_mujoco_cloop.py): both loops do the same
+floating-point operations in the same order (rabbit.mujoco.state).
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ motors clamped at the torque limit), starts it at the walker's start state and w
   crossed the floor (back-extrapolated from x_k with the foot's velocity, at most one step
   back) and x_pre is x_k moved back to t_impact (q - s dq, dq), in the old stance's
   coordinates. The strike is over within that one step (rabbit.mujoco.mjcf's contact,
-  tests/test_mujoco.py). `touchdown_at="tick"` (the default) tells the walker at the next
+  tests/toolchain/test_mujoco.py). `touchdown_at="tick"` (the default) tells the walker at the next
   control tick, as a 1 kHz controller on a robot with foot switches would learn of it:
   the tick's remaining MuJoCo steps run on with the motors' commands as they were, then
   `Walker.touchdown(t_impact, x_pre, x_post)` gets x_post = the state measured at the tick

@@ -7,11 +7,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
 
+from c_source_support import functions as _functions
 from conftest import GENERATED_DIR, REPO_ROOT, requires_gcc
 
 CORE = REPO_ROOT / "core"
@@ -74,29 +74,10 @@ def test_a_core_edit_rebuilds_without_casadi_or_regeneration(tmp_path):
     assert _digest(GENERATED_DIR) == before
 
 
-def _functions(text: str) -> list[tuple[str, int]]:
-    """(signature's first line, length in lines) of each top-level function definition: a
-    line at column 0 that is not a declaration, a type or a table, through the line `}`."""
-    lines = text.splitlines()
-    found, head, start = [], None, None
-    for i, line in enumerate(lines):
-        if start is None:
-            if line[:1].isalpha() and not re.match(r"(typedef|struct|enum|static const)\b", line):
-                head = i
-            if head is not None and line.rstrip().endswith("{"):
-                start, head = head, None
-            elif line.rstrip().endswith(";"):
-                head = None
-        elif line == "}":
-            found.append((lines[start], i - start + 1))
-            start = None
-    return found
-
-
 def test_units_are_small_and_functions_fit_a_screen():
     """No unit of the closed loop (rabbit_walk_*) is over 500 lines; no function over 60. The
     torque filter (rabbit_torque_filter.c) is a self-contained QP solver, built and tested
-    alone (tests/test_torque_filter.py), and is held to neither."""
+    alone (tests/unit/test_torque_filter.py), and is held to neither."""
     for path in sorted(CORE.glob("rabbit_walk*.[ch]")):
         text = path.read_text()
         assert text.count("\n") <= 500, path.name

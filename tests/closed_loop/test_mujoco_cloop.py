@@ -124,7 +124,7 @@ def test_without_the_c_loop_the_python_loop_runs_and_says_why(family, monkeypatc
 
 
 def test_driver_source_is_small_and_builds_without_warnings(tmp_path):
-    from test_core_source import _functions
+    from c_source_support import functions as _functions
 
     for path in sorted(SOURCE.glob("rabbit_mj_*.[ch]")):
         text = path.read_text()

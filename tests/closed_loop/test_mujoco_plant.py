@@ -37,7 +37,7 @@ from rabbit.simulate import simulate  # noqa: E402
 from rabbit.walk import Core, Walker  # noqa: E402
 
 pytestmark = requires_gcc
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 STEPS = 6
 
 

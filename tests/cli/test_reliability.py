@@ -391,7 +391,7 @@ def test_diverged_mujoco_state_is_reported_as_diverged(monkeypatch, capfd):
 
     monkeypatch.setattr(mujoco, "mj_step", unstable_step)
     # the Python loop: it is the one that steps through mujoco.mj_step (the C loop calls
-    # MuJoCo's C library; tests/test_mujoco_cloop.py makes that one diverge)
+    # MuJoCo's C library; tests/closed_loop/test_mujoco_cloop.py makes that one diverge)
     monkeypatch.setenv("RABBIT_MUJOCO_LOOP", "python")
     summary = simulate("paper-step", steps=3, plant="mujoco", progress=False, figures=False)
     assert summary["fell"] and summary["fall"]["cause"] == "diverged", summary["fall"]
@@ -410,9 +410,7 @@ def _beta(m: int):
 
 
 def _paper() -> dict:
-    return json.loads(
-        (Path(__file__).resolve().parent.parent / "rabbit/gaits/paper.json").read_text()
-    )
+    return json.loads((Path(__file__).resolve().parents[2] / "rabbit/gaits/paper.json").read_text())
 
 
 def _gait_files() -> dict:

@@ -25,7 +25,7 @@ def test_public_names_are_exported():
     assert rabbit.Gait.__name__ == "Gait" and rabbit.GaitFamily.__name__ == "GaitFamily"
 
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MAX_LINES = 400
 
 

@@ -42,7 +42,7 @@ from rabbit.mujoco.state import (  # noqa: E402
 )
 from rabbit_codegen.params import load_model  # noqa: E402
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 MODEL_FILES = sorted((REPO / "rabbit" / "models").glob("*.toml"))
 MODELS = [p.stem for p in MODEL_FILES]
 
