@@ -90,8 +90,7 @@ def test_a_single_gait_optimized_for_a_model_runs_on_it_only(tmp_path, uniform_m
         load_gait(str(path), model="rabbit")
 
 
-REPO = Path(__file__).resolve().parent.parent
-UNIFORM_FAMILY = REPO / "examples" / "own-robot" / "rabbit-uniform-family.json"
+UNIFORM_FAMILY = MODELS_DIR.parents[1] / "examples" / "own-robot" / "rabbit-uniform-family.json"
 
 
 def test_rabbit_uniform_walks_paper_step_on_its_own_family(uniform_model):
