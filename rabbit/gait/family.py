@@ -39,10 +39,6 @@ from .spline import natural_cubic_spline
 FAMILY_KNOBS = ("pace", "torso", "step_length")
 
 
-def is_family_file(data: dict) -> bool:
-    return data.get("kind") == "family"
-
-
 @dataclass(frozen=True)
 class FamilyPoint:
     """The family at one knob vector: F, dF/dk (3,), beta and its chart quantities."""

@@ -18,7 +18,7 @@ import ctypes
 import time
 
 from .._cli import InputError
-from ..walk import WalkFall
+from ..walk import Fall
 from ..walk._abi import Output
 from . import native
 from .health import BAD_WARNINGS, CapturedWarnings, diverged
@@ -135,7 +135,7 @@ class _Run:
             self.stats_list.append(_stats_record(s))
         return rc
 
-    def add_events(self, mujoco, d, friction, max_slip, rc) -> WalkFall | None:
+    def add_events(self, mujoco, d, friction, max_slip, rc) -> Fall | None:
         """The events of the last call as the Python loop's dicts; the fall, if rc is one."""
         n = self.io.n_events
         fall = None
@@ -147,7 +147,7 @@ class _Run:
                 {"time": e.t, "step": int(e.step), "kind": kind, "detail": detail}
             )
             if last:
-                fall = WalkFall(e.t, int(e.step), kind, detail)
+                fall = Fall(e.t, int(e.step), kind, detail)
         return fall
 
 
@@ -218,7 +218,7 @@ def run(lib, walker, m, d, params, n_steps, *, friction, contact, max_slip, on_s
     )  # fmt: skip
 
 
-def _walker_fall(walker, m, d, r: _Run, cfg) -> WalkFall:
+def _walker_fall(walker, m, d, r: _Run, cfg) -> Fall:
     """The walker's fall, with MuJoCo's stance contact of the last step (plant.controller_fall)."""
     f = walker.fall()
     fn, ft, _ = floor_contact(m, d, cfg.geom[r.state.stance], cfg.floor)

@@ -86,7 +86,7 @@ import numpy as np
 from rabbit_codegen.params import ModelParams
 
 from .._cli import InputError
-from ..walk import Walker, WalkFall
+from ..walk import Fall, Walker
 from . import cloop
 from .health import BAD_WARNINGS, CapturedWarnings, diverged
 from .limits import (
@@ -177,7 +177,7 @@ def run_mujoco(
 
     events: list[dict] = []
     stats_all: list[dict] = []
-    fall: WalkFall | None = None
+    fall: Fall | None = None
     interrupted = False
     t_step_start = float(st["t_step_start"])
     step_index = int(st["step"])
@@ -189,15 +189,15 @@ def run_mujoco(
     def event(kind: str, detail: str, t: float) -> None:
         events.append({"time": t, "step": step_index, "kind": kind, "detail": detail})
 
-    def fallen(cause: str, detail: str, t: float) -> WalkFall:
+    def fallen(cause: str, detail: str, t: float) -> Fall:
         event(cause, detail, t)
-        return WalkFall(t, step_index, cause, detail)
+        return Fall(t, step_index, cause, detail)
 
     def stance_contact() -> tuple[float, float, float]:
         """MuJoCo's contact force on the stance foot in the last step (state.floor_contact)."""
         return floor_contact(m, d, geom[stance], floor, force)
 
-    def controller_fall() -> WalkFall:
+    def controller_fall() -> Fall:
         """The walker's fall, with MuJoCo's stance contact force of the last step."""
         f = walker.fall()
         fn, ft, _ = stance_contact()
@@ -209,7 +209,7 @@ def run_mujoco(
         )
         return f
 
-    def contact_check(t: float) -> WalkFall | None:
+    def contact_check(t: float) -> Fall | None:
         """The engine's checks on the state at a control tick."""
         nonlocal foot_hold
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
@@ -264,7 +264,7 @@ def run_mujoco(
 
     pending = None  # a touchdown not yet told to the walker: (t_impact, x_pre, new stance, v)
 
-    def land() -> WalkFall | None:
+    def land() -> Fall | None:
         """Tell the walker of the pending touchdown (x_post: the state now); flip the stance."""
         nonlocal pending, stance, step_index, t_step_start, stats, foot_hold
         t_imp, x_pre, new, v_strike = pending

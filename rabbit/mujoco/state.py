@@ -134,14 +134,6 @@ def world_feet(
     return (pa, va, pb, vb) if stance == "a" else (pb, vb, pa, va)
 
 
-def foot_forces(m, d) -> tuple[float, float]:
-    """Normal force [N] on foot a and foot b (touch sensors) after mj_step / mj_forward."""
-    return (
-        float(d.sensordata[m.sensor("foot_a_touch").adr[0]]),
-        float(d.sensordata[m.sensor("foot_b_touch").adr[0]]),
-    )
-
-
 def floor_contact(m, d, foot: int, floor: int, force: Any = None) -> tuple[float, float, float]:
     """MuJoCo's contact force between geoms `foot` and `floor` in the last step (computed at
     that step's start state): normal [N], tangential [N], largest |F_t| / F_n. force: a

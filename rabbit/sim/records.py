@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..walk import FALL_NAMES, WalkOutput
+from ..walk import FALL_NAMES, Fall, WalkOutput
 
 
 @dataclass(frozen=True)
@@ -58,19 +58,6 @@ class StepRecord:
     def peak_abs_torque(self) -> float:
         """The applied torque's peak (= peak_abs_u; the name of older versions)."""
         return self.peak_abs_u
-
-
-@dataclass(frozen=True)
-class Fall:
-    """Why and when a run stopped early."""
-
-    time: float
-    step: int
-    cause: str  # one of FALL_CAUSES
-    detail: str
-
-    def __str__(self) -> str:
-        return f"fall at t = {self.time:.4f} s in step {self.step}: {self.cause} ({self.detail})"
 
 
 FALL_CAUSES = FALL_NAMES[1:]
@@ -144,10 +131,6 @@ class HybridResult:
     def average_speeds(self) -> np.ndarray:
         return np.array([s.average_speed for s in self.steps])
 
-    def raise_if_fell(self) -> None:
-        if self.fall is not None:
-            raise FallError(self.fall)
-
 
 def result_of(out: WalkOutput, st: dict, recorded: bool) -> HybridResult:
     """A HybridResult from the C core's samples, step records and final state."""
@@ -192,9 +175,7 @@ def result_of(out: WalkOutput, st: dict, recorded: bool) -> HybridResult:
         if recorded
         else None
     )
-    f = out.fall
-    fall = None if f is None else Fall(f.time, f.step, f.cause, f.detail)
     final = HybridState(
         st["t"], st["x"], st["beta"], st["dbeta"], st["step"], st["t_step_start"], st["complete"]
     )
-    return HybridResult(steps, trajectory, fall, final, st["ticks"])
+    return HybridResult(steps, trajectory, out.fall, final, st["ticks"])

@@ -41,7 +41,7 @@ from ._abi import (
     WalkError,
 )
 from .core import Config, Core, ScenarioDriver
-from .data import Command, Hook, Tick, WalkFall, WalkOutput
+from .data import Command, Fall, Hook, Tick, WalkOutput
 from .walker import Walker
 
 __all__ = [
@@ -66,11 +66,11 @@ __all__ = [
     "Command",
     "Config",
     "Core",
+    "Fall",
     "Hook",
     "ScenarioDriver",
     "Tick",
     "WalkError",
-    "WalkFall",
     "WalkOutput",
     "Walker",
 ]

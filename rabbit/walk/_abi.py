@@ -100,6 +100,7 @@ SIGNATURES = {
     "rabbit_walk_hzd": (ctypes.c_int, [_P, _P, _P, _P]),
     "rabbit_walk_locate_impact": (ctypes.c_int, [_P, _P, _D, _D, _D, _P]),
     "rabbit_walk_strerror": (ctypes.c_char_p, [ctypes.c_int]),
+    "rabbit_walk_fall_name": (ctypes.c_char_p, [ctypes.c_int]),
     "rabbit_walk_critic": (None, [_P, _D, _D, _P, _P]),
     "rabbit_walk_calls": (ctypes.c_int, [_P, _P]),
     "rabbit_walk_set_plant": (None, [_P, _P]),

@@ -1,5 +1,5 @@
 """What crosses the binding: a research hook's `Tick` and `Command`, a run's `WalkOutput`
-and `WalkFall`."""
+and its `Fall`."""
 
 from __future__ import annotations
 
@@ -39,12 +39,18 @@ class Command:
 Hook = Callable[[Tick, Command], None]
 
 
-@dataclass
-class WalkFall:
+@dataclass(frozen=True)
+class Fall:
+    """Why and when a run stopped early: cause is one of the C core's fall names
+    (rabbit_walk_fall_name, FALL_NAMES), detail the C core's sentence about it."""
+
     time: float
     step: int
     cause: str
     detail: str
+
+    def __str__(self) -> str:
+        return f"fall at t = {self.time:.4f} s in step {self.step}: {self.cause} ({self.detail})"
 
 
 @dataclass
@@ -53,5 +59,5 @@ class WalkOutput:
 
     samples: np.ndarray
     steps: np.ndarray
-    fall: WalkFall | None
+    fall: Fall | None
     interrupted: bool = False

@@ -30,7 +30,7 @@ from ._abi import (
 )
 from ._layout import Rows, ptr
 from .core import Config, Core, ScenarioDriver
-from .data import Command, Hook, Tick, WalkFall, WalkOutput
+from .data import Command, Fall, Hook, Tick, WalkOutput
 
 
 def _plant_struct(lib, functions, params, sliding) -> ctypes.Array:
@@ -77,14 +77,14 @@ class Walker:
         self.core.lib.rabbit_walk_fall(self._w, None, None, ctypes.byref(detail))
         return (detail.value or b"").decode()
 
-    def fall(self) -> WalkFall | None:
+    def fall(self) -> Fall | None:
         t, step, detail = ctypes.c_double(), ctypes.c_int(), ctypes.c_char_p()
         cause = self.core.lib.rabbit_walk_fall(
             self._w, ctypes.byref(t), ctypes.byref(step), ctypes.byref(detail)
         )
         if cause == 0:
             return None
-        return WalkFall(float(t.value), int(step.value), FALL_NAMES[cause], detail.value.decode())
+        return Fall(float(t.value), int(step.value), FALL_NAMES[cause], detail.value.decode())
 
     def set_state(self, t, x, beta, dbeta, step: int, t_step_start: float, complete: bool):
         x = np.ascontiguousarray(x, dtype=float)

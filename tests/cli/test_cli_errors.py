@@ -197,8 +197,22 @@ def test_bad_input_gives_one_line_and_status_2(workdir, module, args, fragments)
     assert sorted(p.name for p in workdir.glob(".earlier*")) == []
 
 
-def test_catalogue_is_large_enough():
-    assert len(CATALOGUE) >= 40
+def test_catalogue_covers_every_bad_file_and_every_subcommand(capsys):
+    """Each bad file of FILES is given to some CLI, each case has its own id, and every
+    subcommand of `python -m rabbit.gait` (read from its parser) has a case."""
+    from rabbit.gait.__main__ import main as gait_main
+
+    ids = [c[0] for c in CATALOGUE]
+    assert len(set(ids)) == len(ids)
+    given = {a.split("/")[0] for _, _, args, _ in CATALOGUE for a in args}
+    assert set(FILES) <= given, set(FILES) - given
+    with pytest.raises(SystemExit):
+        gait_main(["--help"])
+    usage = capsys.readouterr().out
+    subcommands = set(usage[usage.index("{") + 1 : usage.index("}")].split(","))
+    covered = {args[0] for _, module, args, _ in CATALOGUE if module == G}
+    assert subcommands and subcommands <= covered, subcommands - covered
+    assert {module for _, module, _, _ in CATALOGUE} == {S, G, C}
 
 
 def test_debug_gives_the_traceback(workdir):

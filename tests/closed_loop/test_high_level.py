@@ -2,7 +2,10 @@
 
 Analytic cases: the critically damped follower against its closed form; each critic rule
 (eq. 31-32) and the alpha floor; eq. 28-30 driving F to a reachable demand, saturating at the
-valid region's border with a frozen integral (anti-windup), any subset of knobs.
+valid region's border with a frozen integral (anti-windup), any subset of knobs. The knobs'
+validity in the loop is judged by the Python knob map (rabbit.knobs: the knob domain and the
+margins' verdict of the beta Python builds), not by the C core's own rabbit_walk_valid, the
+predicate its high level enforces.
 """
 
 from __future__ import annotations
@@ -128,7 +131,7 @@ def test_eq30_drives_the_speed_map_to_a_reachable_demand(family):
     errors = np.abs(out.steps["v_recommended"][30:] - 1.3)
     assert np.all(np.diff(errors) < 0)
     assert out.steps[-5:]["saturated"].sum() == 0
-    assert walker.valid(out.samples[-1]["knobs"])
+    assert knobs.valid(out.samples[-1]["knobs"])
     # the reference moves once per update period (10 ticks), at most 0.5 m/s^2
     s = out.samples[:-1:10]
     rate = np.diff(s["v_reference"]) / np.diff(s["t"])
@@ -143,7 +146,7 @@ def test_eq30_saturates_at_the_border_and_stays_valid(family):
     assert out.steps[-10:]["saturated"].min() == 1.0
     s = out.samples
     assert np.all(s["v_reference"] <= reachable["speed_max"] * (1 + 1e-12))
-    assert all(walker.valid(k) for k in s["knobs"][::100])
+    assert all(knobs.valid(k) for k in s["knobs"][::100])
     assert out.steps[-1]["v_recommended"] == pytest.approx(reachable["speed_max"], rel=1e-3)
 
 
@@ -163,7 +166,7 @@ def test_any_subset_of_family_knobs_regulates(family, active):
     k = out.samples["knobs"]
     moved = np.flatnonzero(np.abs(k[-1] - k[0]) > 1e-9)
     assert set(moved) <= {knobs.names.index(n) for n in active}
-    assert walker.valid(k[-1])
+    assert knobs.valid(k[-1])
 
 
 def test_the_knob_domain_contains_the_familys_own_gaits(family):

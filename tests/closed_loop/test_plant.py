@@ -15,7 +15,7 @@ import pytest
 from conftest import requires_gcc
 from control_support import control_library, reference_beta
 
-from rabbit.hybrid import FALL_CAUSES, HybridOptions, HybridSimulator, post_impact_orbit_state
+from rabbit.hybrid import HybridOptions, HybridSimulator, post_impact_orbit_state
 from rabbit.results import RunResults, format_summary, summarize
 from rabbit.scenario import Plant, Scenario, ScenarioError, load_scenario
 
@@ -160,7 +160,6 @@ def test_hybrid_options_validate_the_contact_settings():
         HybridOptions(friction=0.0)
     with pytest.raises(ValueError, match="contact"):
         HybridOptions(contact="soft")
-    assert "slip" in FALL_CAUSES
 
 
 # ---------------------------------------------------------------------- closed loop
