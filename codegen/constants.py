@@ -97,6 +97,22 @@ REASONS = (
 WARNING_BITS = 1 << (len(REASONS) - 1)
 
 
+def decode_violations(mask: float) -> tuple[list[str], list[str]]:
+    """(failure reasons, warnings) named in a violation bitmask: an integer, or the double
+    that the generated margins functions return."""
+    m = int(round(float(mask)))
+    failures, warnings = [], []
+    for k, (name, _) in enumerate(REASONS):
+        if m >> k & 1:
+            (warnings if (1 << k) & WARNING_BITS else failures).append(name)
+    return failures, warnings
+
+
+N_SUBSTEPS_MAX = 16
+"""Most RK4 substeps one call of rabbit_control_m<M>_step can take (a runtime input n;
+RABBIT_N_SUBSTEPS_MAX of the generated header)."""
+
+
 PAPER_GAINS = (
     (75.0, 75.0, 75.0, 75.0),
     (90.0, 90.0, 90.0, 150.0),

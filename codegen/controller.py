@@ -35,6 +35,7 @@ from __future__ import annotations
 import casadi as ca
 
 from . import dynamics, kinematics, vhc
+from .constants import N_SUBSTEPS_MAX
 from .emit import CModule
 from .gait_functions import BETA_LAYOUT_REF, DEGREES, beta_doc
 from .model_functions import DQ_DOC, Q_DOC
@@ -43,8 +44,6 @@ from .params import ModelParams
 N_STATE = 14
 N_GAINS = 16
 N_OPTS = 2
-N_SUBSTEPS_MAX = 16
-"""Most RK4 substeps one call of rabbit_control_m<M>_step can take (a runtime input n)."""
 FOLD_BASE = 4
 """mapaccum nesting base: the C calls the substep 4 times per level (no code copies); a
 substep with index >= n is skipped by an if in C (casadi Function.conditional)."""

@@ -64,9 +64,3 @@ def swing_foot(q, p: ModelParams):
 def point_velocity(position, q, dq):
     """d/dt of a point given as an expression of q: J(q) dq."""
     return ca.jacobian(position, q) @ dq
-
-
-def point_acceleration(position, q, dq, ddq):
-    """d2/dt2 of a point: J(q) ddq + (dJ/dt) dq."""
-    velocity = point_velocity(position, q, dq)
-    return ca.jacobian(velocity, q) @ dq + ca.jacobian(velocity, dq) @ ddq

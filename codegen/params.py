@@ -73,10 +73,6 @@ class ModelParams:
         return self.torso.mass + 2.0 * (self.femur.mass + self.tibia.mass)
 
     @property
-    def leg_length(self) -> float:
-        return self.femur.length + self.tibia.length
-
-    @property
     def reflected_inertia(self) -> float:
         """J_r N^2 on each relative joint, or 0 when the option is off."""
         if not self.include_rotor_inertia:

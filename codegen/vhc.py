@@ -81,11 +81,6 @@ def lie_derivatives(q, dq, beta, p: ModelParams) -> dict:
     return {"y": y, "dy": dy, "Lf2y": Lf2y, "LgLfy": LgLfy}
 
 
-def free_data_size(M: int) -> int:
-    """Pre-impact pose (5) and interior columns beta_2..beta_{M-1} (4 (M - 2))."""
-    return 5 + 4 * (M - 2)
-
-
 def invariant_coefficients(q_minus, interior, p: ModelParams):
     """Full impact-invariant beta (4 x (M+1)) from the pre-impact pose and the interior columns.
 

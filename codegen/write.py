@@ -10,8 +10,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from .constants import DEFAULT_EPS, PAPER_GAINS, REASONS, WARNING_BITS
-from .controller import N_GAINS, N_OPTS, N_STATE, N_SUBSTEPS_MAX
+from .constants import DEFAULT_EPS, N_SUBSTEPS_MAX, PAPER_GAINS, REASONS, WARNING_BITS
+from .controller import N_GAINS, N_OPTS, N_STATE
 from .emit import CModule
 from .gait_functions import FAMILY_DEGREES, beta_layout_doc
 from .params import ModelParams, codegen_sources_hash

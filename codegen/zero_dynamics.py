@@ -446,17 +446,3 @@ def margins(beta, nodes: NodeFunctions, limits, N: int = MARGIN_NODES):
     for k, c in enumerate(conditions):
         mask = mask + (2**k) * c
     return ca.vertcat(*[values[n] for n in MARGIN_NAMES]), mask, prof
-
-
-def decode_violations(mask: int) -> tuple[list[str], list[str]]:
-    """(failure reasons, warnings) named in a violation bitmask."""
-    failures, warnings = [], []
-    for k, (name, _) in enumerate(REASONS):
-        if int(mask) >> k & 1:
-            (warnings if (1 << k) & WARNING_BITS else failures).append(name)
-    return failures, warnings
-
-
-def as_matrix(beta_flat: np.ndarray, M: int) -> np.ndarray:
-    """4 x (M+1) from the column-major flat layout of the generated C."""
-    return np.asarray(beta_flat, dtype=float).reshape((4, M + 1), order="F")

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rabbit_codegen.constants import decode_violations as decode
+
 from .model_record import GaitModelError
 from .single import (
     GAITS_DIR,
@@ -20,7 +22,6 @@ from .single import (
     Limits,
     Margins,
     UnknownGaitError,
-    decode,
     gait_path,
     read_gait_file,
 )

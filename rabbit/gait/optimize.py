@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from rabbit_codegen import zero_dynamics
+from rabbit_codegen.constants import decode_violations
 from rabbit_codegen.params import ModelParams
 
 from . import optimize_robust
@@ -77,7 +78,7 @@ def verify(beta: np.ndarray, target: GaitTarget, p: ModelParams) -> tuple[dict, 
     """Margins and verdict on the fine grid of the generated margins function."""
     f = _margins_function(beta.shape[1] - 1, p)
     v, m = f(beta, [target.mu, target.min_normal_force, target.min_clearance_mid, 150.0])
-    failures, warnings = zero_dynamics.decode_violations(int(m))
+    failures, warnings = decode_violations(int(m))
     values = dict(zip(zero_dynamics.MARGIN_NAMES, np.array(v).ravel().tolist()))
     if target.robust_torque > 0:  # the torque box on the same 65 nodes, full mu and F_min
         fn, fr = optimize_robust.check(beta, target, p)

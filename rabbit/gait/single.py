@@ -9,12 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rabbit_codegen.constants import (
-    DEFAULT_LIMITS,
-    MARGIN_NAMES,
-    REASONS,
-    WARNING_BITS,
-)
+from rabbit_codegen.constants import DEFAULT_LIMITS, MARGIN_NAMES, REASONS, decode_violations
 
 from .._library import Library, load_library
 from .errors import InvalidGaitError, UnknownGaitError
@@ -53,17 +48,6 @@ class Margins:
             return "valid"
         parts = [f"{r}: {REASON_TEXT[r]}" for r in self.reasons + self.warnings]
         return ("valid with warnings; " if self.valid else "invalid; ") + "; ".join(parts)
-
-
-def decode(mask: float) -> tuple[list[str], list[str]]:
-    m = int(round(float(mask)))
-    failures = [
-        name for k, (name, _) in enumerate(REASONS) if m >> k & 1 and not (1 << k) & WARNING_BITS
-    ]
-    warnings = [
-        name for k, (name, _) in enumerate(REASONS) if m >> k & 1 and (1 << k) & WARNING_BITS
-    ]
-    return failures, warnings
 
 
 def gait_path(name: str | Path) -> Path:
@@ -230,7 +214,7 @@ class Gait:
 
     def margins(self, limits: Limits = Limits()) -> Margins:
         values, mask = self._margins(self.beta, limits.as_array())
-        failures, warnings = decode(mask[0])
+        failures, warnings = decode_violations(mask[0])
         return Margins(
             dict(zip(MARGIN_NAMES, map(float, values))), not failures, failures, warnings
         )

@@ -8,11 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rabbit_codegen.constants import DEFAULT_EPS
+from rabbit_codegen.constants import DEFAULT_EPS, N_SUBSTEPS_MAX
 from rabbit_codegen.constants import PAPER_GAINS as PAPER_GAINS_TABLE
-
-N_SUBSTEPS_MAX = 16
-"""Most RK4 substeps per call of the generated step (rabbit_codegen.controller.N_SUBSTEPS_MAX)."""
 
 CONTACT_MODES = ("slip", "strict", "report")
 """HybridOptions.contact: a friction-cone violation ends the run, or is only counted."""
