@@ -3,7 +3,13 @@ from the Python objects that describe a run: `HybridOptions` (low level and plan
 `Scenario` (high level and critic; its demand and disturbance go to the scenario driver,
 which feeds the controller's live inputs) and a knob map (a single gait or a gait family).
 One place maps every field, so Python, the exported scenario file and the C example run the
-very same configuration.
+very same configuration. A field no Python table holds keeps the C core's default
+(rabbit_walk_default_config, read through the field tables: `Config`), e.g. reference_tau
+(0.1 s: the time constant with which the limited reference returns to the shaped demand) and
+shaping_delay (4 demand_filter: each of the two cascaded critically damped shaping stages
+delays a slow signal by 2 tau, and the lead adds that back, so that a sine is not delayed by
+the shaping meant for steps). The defaults the scenario tables hold are tied to the C core's
+by tests/unit/test_core_contract.py.
 """
 
 from __future__ import annotations
@@ -37,14 +43,6 @@ if TYPE_CHECKING:
 
 CONTACT_CODES = {"report": 0, "strict": 1, "slip": 2}
 """HybridOptions.contact -> rabbit_walk_config.contact (RABBIT_WALK_CONTACT_*)."""
-
-REFERENCE_TAU = 0.1
-"""Time constant [s] with which the limited reference returns to the shaped demand."""
-
-SHAPING_DELAY = 4.0
-"""Group delay of the demand shaping at low frequency, in units of demand_filter: each of
-the two cascaded critically damped stages delays a slow signal by 2 tau. The lead adds it
-back, so a smooth demand (a sine) is not delayed by the shaping meant for steps."""
 
 
 def hybrid_options(sc: Scenario) -> HybridOptions:
@@ -145,9 +143,7 @@ def scenario(core: Core, sc: Scenario, knobs: KnobMap, o: HybridOptions, reachab
     cfg["speed_tube"] = hp.speed_tube
     cfg["impact_window"] = hp.impact_window
     cfg["max_rate"] = hp.max_rate
-    cfg["reference_tau"] = REFERENCE_TAU
     cfg["lead"] = hp.lead
-    cfg["shaping_delay"] = SHAPING_DELAY
     cfg["integral_band"] = hp.integral_band
     cfg["feedback"] = FEEDBACK_MEASURED if hp.feedback == "measured" else FEEDBACK_MODEL
     cfg["feedback_gain"] = hp.feedback_gain

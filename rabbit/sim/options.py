@@ -8,8 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rabbit_codegen.constants import DEFAULT_EPS, N_SUBSTEPS_MAX
+from rabbit_codegen.constants import N_SUBSTEPS_MAX
 from rabbit_codegen.constants import PAPER_GAINS as PAPER_GAINS_TABLE
+
+from ..scenario.tables import LowLevel, Plant
 
 CONTACT_MODES = ("slip", "strict", "report")
 """HybridOptions.contact: a friction-cone violation ends the run, or is only counted."""
@@ -70,13 +72,20 @@ class HybridOptions:
     torque_filter: contact-constrained torques with anti-windup (rabbit.scenario.LowLevel),
     with the margins filter_normal_min [N] and friction_margin (cone friction_margin * mu);
     observer_gain [1/s]: the disturbance observer's K_O (0: off; K_O dt <= 1).
+
+    The defaults a scenario also has are the scenario tables' (rabbit.scenario.LowLevel and
+    Plant), which tests/unit/test_core_contract.py ties to the C core's defaults field by
+    field, as it ties the others here; torque_limit and friction default to None (off) here,
+    150 N m and mu = 0.7 in a scenario and the C core; torque_filter and observer_gain default
+    to off here (the paper's bare FLBS low level, which the research tests take apart), on in
+    a scenario and the C core (the one-tick observer and the filter, docs/control.md).
     """
 
-    dt: float = 1e-3
-    substeps: int = 1
-    eps: float = DEFAULT_EPS
+    dt: float = LowLevel.dt
+    substeps: int = LowLevel.substeps
+    eps: float = LowLevel.eps
     gains: FLBSGains = PAPER_GAINS
-    reinit_u_at_impact: bool = True
+    reinit_u_at_impact: bool = LowLevel.reinit_u_at_impact
     event_tol: float = 1e-9
     hip_min: float = 0.45
     theta_dot_min: float = 0.0
@@ -87,11 +96,11 @@ class HybridOptions:
     record_trajectory: bool = True
     raise_on_fall: bool = False
     friction: float | None = None
-    contact: str = "slip"
-    max_slip: float = 0.02
+    contact: str = Plant.contact
+    max_slip: float = Plant.max_slip
     torque_filter: bool = False
-    filter_normal_min: float = 20.0
-    friction_margin: float = 0.9
+    filter_normal_min: float = LowLevel.normal_force_min
+    friction_margin: float = LowLevel.friction_margin
     observer_gain: float = 0.0
 
     def __post_init__(self) -> None:
