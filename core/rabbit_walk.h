@@ -337,7 +337,8 @@ void rabbit_walk_default_config(rabbit_walk_config* cfg);
 /* Check cfg, bind the generated functions of degree cfg->M, and start: at x0 (14 values)
  * if given, else on the periodic orbit of the start gait beta(k0) (post-impact state,
  * u = u_io so that S_L = 0). With an external high level the start command is
- * beta = cfg->beta_nom, dbeta = 0, and x0 is required. Returns 0 or a RABBIT_WALK_ERR_*
+ * beta = cfg->beta_nom, dbeta = 0, and without x0 the start is on beta_nom's periodic
+ * orbit. Returns 0 or a RABBIT_WALK_ERR_*
  * (explained by rabbit_walk_fall's detail). */
 int rabbit_walk_init(rabbit_walk* w, const rabbit_walk_config* cfg, const double* x0);
 

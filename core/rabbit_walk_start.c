@@ -96,8 +96,9 @@ int rabbit_walk_init(rabbit_walk* w, const rabbit_walk_config* cfg, const double
   if ((rc = init_model(w, cfg)) != 0) return rc;
   memcpy(d->kc, cfg->k0, sizeof d->kc);
   if (cfg->high_level != RABBIT_WALK_HL_INTERNAL) {
-    if (!x0) return rabbit_wi_config_error(w, "an external high level needs the start state x0");
-    return rabbit_walk_set_state(w, 0.0, x0, cfg->beta_nom, NULL, 0, 0.0, 1);
+    if (x0) return rabbit_walk_set_state(w, 0.0, x0, cfg->beta_nom, NULL, 0, 0.0, 1);
+    if ((rc = orbit_start(w, cfg->beta_nom, d->x)) != 0) return rc;
+    return rabbit_walk_set_state(w, 0.0, d->x, cfg->beta_nom, NULL, 0, 0.0, 1);
   }
   if ((rc = init_high_level(w)) != 0) return rc;
   if (x0) {

@@ -1,4 +1,7 @@
-"""Hybrid integrator of the FLBS closed loop: single support in C, impacts and falls in Python.
+"""The FLBS low level alone, commanded from Python (`HybridSimulator`, for tests and research;
+a scenario's run does not pass here): single support, impacts and falls in the C core
+(rabbit.walk, an external high level), and the building blocks (u_io, vector field, monitor,
+one RK4 span) as single calls of the generated C.
 
 Per control tick of length dt (default 1 ms) one call of the generated
 `rabbit_control_m<M>_step` integrates x = (q, dq, u) by fixed-step RK4 (`substeps` substeps,
@@ -176,23 +179,6 @@ class HybridSimulator:
         )
         x_next, beta_next = named(self._step, out, "x_next", "beta_next")
         return x_next, beta_next, _monitor_of(self._step, out)
-
-    def locate_impact(self, x, beta, dbeta, tau_dist, dt: float, g0: float) -> float:
-        """s* in (0, dt] with foot_y(x(t + s*)) = 0: the C core's Brent's method (the
-        algorithm of scipy.optimize.brentq; bracket [0, dt], xtol = 1e-3 event_tol).
-
-        g(s) is the same RK4 map over s (h = s / substeps), a smooth function of s that
-        equals the tick at s = dt.
-        """
-        from . import walk_config
-        from .walk import Core, Walker
-
-        x = np.asarray(x, dtype=float)
-        g1 = float(self.integrate(x, beta, dbeta, tau_dist, dt)[2].foot_p[1])
-        cfg = walk_config.external(Core.of(self.library), self.M, self.options, beta, None)
-        walker = Walker(self.library, cfg, x0=x)
-        walker.command(beta, dbeta, tau_dist)
-        return walker.locate_impact(x, dt, g0, g1)
 
     # ------------------------------------------------------------------ the run
 

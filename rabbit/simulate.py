@@ -28,10 +28,6 @@ from ._cli import run as run_cli
 from ._library import load_library
 from .gait import Gait, load_gait
 from .gait.family import GaitFamily
-from .hybrid import (
-    HybridSimulator,
-    post_impact_orbit_state,
-)
 from .knobs import knob_map
 from .reachable import reachable_range
 from .results import (
@@ -166,16 +162,12 @@ def simulate(
         f"{reachable['speed_max']:.3f} m/s"
     )
     cfg = walk_config.scenario(core, sc, knobs, options, reachable)
-    x0 = None
-    if high_level is not None:
-        beta0 = knobs.beta(knobs.start())
-        q0, dq0 = post_impact_orbit_state(g.library, beta0)
-        x0 = HybridSimulator(g.M, options, library=g.library).initial_state(q0, dq0, beta0)
+    if high_level is not None:  # the C core starts on the orbit of beta_nom
         cfg["high_level"] = HL_EXTERNAL
-        cfg["beta_nom"] = beta0
+        cfg["beta_nom"] = knobs.beta(knobs.start())
     if export_c is not None:
         _export(cfg, sc, g, n_steps, export_c)
-    walker = Walker(g.library, cfg, x0=x0)
+    walker = Walker(g.library, cfg)
     if sc.plant.model:
         plant_library = load_library(sc.plant.model)
         say(

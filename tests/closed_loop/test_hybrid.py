@@ -1,5 +1,5 @@
 """The hybrid integrator (rabbit.hybrid): orbit speed against F(beta), convergence in dt,
-impact location, the impact reset, falls, and the per-tick hook.
+the impact reset, falls, and the per-tick hook (the impact's root find: test_walk.py).
 
 References: the speed map F(beta), step time and step length of the HZD fixed point
 (rabbit_gait_m<M>_hzd, a Chebyshev quadrature independent of the time integration), and
@@ -94,27 +94,6 @@ def test_rk4_converges_fast_in_the_substep(lib, beta):
         errors.append(np.abs(res.average_speeds() - ref.average_speeds()).max())
     assert errors[0] < 1e-5 * ref.average_speeds()[0]
     assert errors[0] > 10 * errors[1] > 100 * errors[2], errors
-
-
-def test_impact_time_located_to_1e_9(lib, beta):
-    """The located root brackets a sign change of the foot height within 1e-9 s, and the
-    same substep h on two tick grids gives the same impact time to 1e-9 s."""
-    sim, res = on_orbit(lib, beta, n_steps=1, substeps=4)
-    tr = res.trajectory
-    k = len(tr.t) - 2  # the last tick before the impact sample
-    t_k, x_k = tr.t[k], tr.x[k]
-    zero = np.zeros_like(beta)
-    g0 = float(sim.monitor(x_k, beta).foot_p[1])
-    assert g0 > 0.0
-    s = sim.locate_impact(x_k, beta, zero, np.zeros(4), sim.options.dt, g0)
-    assert t_k + s == pytest.approx(res.steps[0].t_impact, abs=1e-12)
-
-    def height(s):
-        return float(sim.integrate(x_k, beta, zero, np.zeros(4), s)[2].foot_p[1])
-
-    assert height(s - 1e-9) > 0.0 > height(s + 1e-9)
-    _, other_grid = on_orbit(lib, beta, n_steps=1, dt=5e-4, substeps=2)
-    assert abs(other_grid.steps[0].t_impact - res.steps[0].t_impact) < 1e-9
 
 
 def test_samples_on_the_control_grid(lib, beta):

@@ -1,5 +1,6 @@
 """The C core's binding (rabbit.walk): self-described layouts, clear errors, walkers in
-threads, the research hook and the exported configuration."""
+threads, the research hook, the exported configuration, and the C core's location of an
+impact in a tick (Walker.locate_impact)."""
 
 from __future__ import annotations
 
@@ -8,10 +9,11 @@ import threading
 import numpy as np
 import pytest
 from conftest import requires_gcc
+from control_support import control_library, reference_beta
 
 from rabbit import walk_config
 from rabbit.gait import load_gait
-from rabbit.hybrid import HybridOptions
+from rabbit.hybrid import HybridOptions, HybridSimulator, post_impact_orbit_state
 from rabbit.knobs import knob_map
 from rabbit.reachable import reachable_range
 from rabbit.scenario import Demand, Scenario, load_scenario
@@ -202,3 +204,37 @@ def test_exported_configuration_reads_back_exactly(core, family, tmp_path):
         target[name] = [float(v) for v in values]
     assert back.tobytes() == cfg.tobytes()
     assert driver.tobytes() == cfg.driver.tobytes()
+
+
+def _on_orbit(lib, beta, n_steps=1, **options):
+    sim = HybridSimulator(3, HybridOptions(**options), library=lib)
+    q, dq = post_impact_orbit_state(lib, beta)
+    return sim, sim.run(sim.initial_state(q, dq, beta), beta, n_steps=n_steps)
+
+
+def test_walker_locates_the_impact_in_a_tick_to_1e_9(tmp_path_factory):
+    """Walker.locate_impact (the C core's Brent's method on the swing foot's height over the
+    RK4 map of s in (0, dt]) from the last tick before an impact: the root is the run's impact
+    time, it brackets a sign change of the foot height within 1e-9 s, and the same substep h
+    on two tick grids gives the same impact time to 1e-9 s."""
+    lib = control_library(tmp_path_factory.mktemp("generated-control"))
+    beta = reference_beta(lib)
+    sim, res = _on_orbit(lib, beta, substeps=4)
+    tr = res.trajectory
+    k = len(tr.t) - 2  # the last tick before the impact sample
+    t_k, x_k = tr.t[k], tr.x[k]
+    zero, dt = np.zeros_like(beta), sim.options.dt
+
+    def height(s):
+        return float(sim.integrate(x_k, beta, zero, np.zeros(4), s)[2].foot_p[1])
+
+    g0, g1 = float(sim.monitor(x_k, beta).foot_p[1]), height(dt)
+    assert g0 > 0.0 > g1
+    cfg = walk_config.external(Core.of(lib), 3, sim.options, beta, None)
+    walker = Walker(lib, cfg, x0=x_k)
+    walker.command(beta, zero, np.zeros(4))
+    s = walker.locate_impact(x_k, dt, g0, g1)
+    assert t_k + s == pytest.approx(res.steps[0].t_impact, abs=1e-12)
+    assert height(s - 1e-9) > 0.0 > height(s + 1e-9)
+    _, other_grid = _on_orbit(lib, beta, dt=5e-4, substeps=2)
+    assert abs(other_grid.steps[0].t_impact - res.steps[0].t_impact) < 1e-9
