@@ -124,3 +124,24 @@ def init_worker() -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent()
+
+
+def trial_scenario(p, kind: str, **plant):
+    """The scenario of a study's trials before their random part: p.scenario on p's gait,
+    model and knobs, a constant steps demand at p.speed, no disturbance, and its plant with p's
+    torque_limit and friction and the kind's `plant` fields (rabbit.scenario.Plant)."""
+    from dataclasses import replace
+
+    from ..scenario import Demand, load_scenario
+
+    sc = load_scenario(p.scenario)
+    return replace(
+        sc,
+        name=f"{sc.name}/{kind}",
+        gait=p.gait,
+        model=p.model,
+        knobs=tuple(p.knobs),
+        demand=Demand(kind="steps", initial=float(p.speed)),
+        plant=replace(sc.plant, torque_limit=p.torque_limit, friction=p.friction, **plant),
+        disturbance=None,
+    )

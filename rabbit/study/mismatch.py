@@ -43,9 +43,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..scenario import Demand, load_scenario
 from . import closed_loop
-from .kinds import Kind, trial_rng, trial_seed
+from .kinds import Kind, trial_rng, trial_scenario, trial_seed
 
 FEEDBACKS = ("model", "measured")
 """Trial 2k + j runs with FEEDBACKS[j]."""
@@ -128,23 +127,7 @@ def perturbed_params(base: list[float], magnitude: float, rng: np.random.Generat
 @functools.lru_cache(maxsize=8)
 def _base(p: MismatchParams):
     """The trial scenario at feedback "model" (once per process and parameter set)."""
-    sc = load_scenario(p.scenario)
-    return replace(
-        sc,
-        name=f"{sc.name}/mismatch",
-        gait=p.gait,
-        model=p.model,
-        knobs=tuple(p.knobs),
-        demand=Demand(kind="steps", initial=float(p.speed)),
-        plant=replace(
-            sc.plant,
-            model="",
-            torque_limit=p.torque_limit,
-            friction=p.friction,
-            contact=p.contact,
-        ),
-        disturbance=None,
-    )
+    return trial_scenario(p, "mismatch", model="", contact=p.contact)
 
 
 def scenario(p: MismatchParams, feedback: str):

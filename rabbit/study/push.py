@@ -42,9 +42,9 @@ import functools
 import math
 from dataclasses import dataclass, replace
 
-from ..scenario import Demand, Disturbance, Plant, load_scenario
+from ..scenario import Disturbance, Plant
 from . import closed_loop
-from .kinds import Kind, trial_rng, trial_seed
+from .kinds import Kind, trial_rng, trial_scenario, trial_seed
 
 PAPER_MAGNITUDE = 100.0
 """The paper's disturbance (section 6): +100 N m on every joint for 20 % of a step."""
@@ -134,23 +134,8 @@ def check(p: PushParams) -> None:
 @functools.lru_cache(maxsize=8)
 def _base(p: PushParams):
     """The trial scenario without its pulse (once per process and parameter set)."""
-    sc = load_scenario(p.scenario)
-    return replace(
-        sc,
-        name=f"{sc.name}/push",
-        gait=p.gait,
-        model=p.model,
-        knobs=tuple(p.knobs),
-        demand=Demand(kind="steps", initial=float(p.speed)),
-        plant=replace(
-            sc.plant,
-            engine=p.plant,
-            torque_limit=p.torque_limit,
-            friction=p.friction,
-            contact=Plant().contact if p.contact is None else p.contact,
-        ),
-        disturbance=None,
-    )
+    contact = Plant().contact if p.contact is None else p.contact
+    return trial_scenario(p, "push", engine=p.plant, contact=contact)
 
 
 def scenario(p: PushParams, magnitude: float, phase: float):
