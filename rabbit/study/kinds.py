@@ -19,6 +19,7 @@ word of `numpy.random.SeedSequence(seed, spawn_key=(index,))` (the same stream a
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -145,3 +146,20 @@ def trial_scenario(p, kind: str, **plant):
         plant=replace(sc.plant, torque_limit=p.torque_limit, friction=p.friction, **plant),
         disturbance=None,
     )
+
+
+def error_row(row: dict, columns: tuple[str, ...], error: Exception, **fixed) -> dict:
+    """The row of a trial whose run the C core refused or failed (WalkError: recorded, not
+    fatal), in `columns` order: the trial's own `row`, survived 0, fall_cause "error",
+    fall_step -1, steps_completed 0, the kind's `fixed` values, nan in every other column and
+    the error as fall_detail."""
+    known = {
+        **row,
+        "survived": 0,
+        "fall_cause": "error",
+        "fall_step": -1,
+        "steps_completed": 0,
+        **fixed,
+        "fall_detail": str(error),
+    }
+    return {c: known.get(c, math.nan) for c in columns}

@@ -44,7 +44,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import closed_loop
-from .kinds import Kind, trial_rng, trial_scenario, trial_seed
+from .kinds import Kind, error_row, trial_rng, trial_scenario, trial_seed
 
 FEEDBACKS = ("model", "measured")
 """Trial 2k + j runs with FEEDBACKS[j]."""
@@ -172,21 +172,7 @@ def trial(p: MismatchParams, index: int, seed: int) -> dict:
         o = closed_loop.run(sc, p.steps, plant_params=params)
         slips = o.slip_steps
     except WalkError as exc:  # a numerical failure of the core: recorded, not fatal
-        return {
-            **row,
-            "survived": 0,
-            "fall_cause": "error",
-            "fall_step": -1,
-            "steps_completed": 0,
-            "slip_steps": -1,
-            "speed_error": math.nan,
-            "signed_error": math.nan,
-            "final_speed": math.nan,
-            "peak_abs_u": math.nan,
-            "max_friction_ratio": math.nan,
-            **values,
-            "fall_detail": str(exc),
-        }
+        return error_row(row, COLUMNS, exc, slip_steps=-1, **values)
     survived = not o.fell and o.steps_completed >= p.steps
     rel = [(a - d) / d for a, d in zip(o.v_actual[-p.tail :], o.v_desired[-p.tail :])]
     return {

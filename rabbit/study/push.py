@@ -44,7 +44,7 @@ from dataclasses import dataclass, replace
 
 from ..scenario import Disturbance, Plant
 from . import closed_loop
-from .kinds import Kind, trial_rng, trial_scenario, trial_seed
+from .kinds import Kind, error_row, trial_rng, trial_scenario, trial_seed
 
 PAPER_MAGNITUDE = 100.0
 """The paper's disturbance (section 6): +100 N m on every joint for 20 % of a step."""
@@ -178,22 +178,7 @@ def trial(p: PushParams, index: int, seed: int) -> dict:
     try:
         o = closed_loop.run(scenario(p, magnitude, phase), p.steps)
     except WalkError as exc:  # a numerical failure of the core: recorded, not fatal
-        return {
-            **row,
-            "pulse_acted": -1,
-            "survived": 0,
-            "fall_cause": "error",
-            "fall_step": -1,
-            "fall_time": math.nan,
-            "steps_completed": 0,
-            "speed_error": math.nan,
-            "peak_speed_error": math.nan,
-            "final_speed": math.nan,
-            "peak_abs_u": math.nan,
-            "peak_abs_torque": math.nan,
-            "max_friction_ratio": math.nan,
-            "fall_detail": str(exc),
-        }
+        return error_row(row, COLUMNS, exc, pulse_acted=-1)
     errors = [abs(a - d) for a, d in zip(o.v_actual, o.v_desired)]
     survived = not o.fell and o.steps_completed >= p.steps
     after = errors[p.first_step :]

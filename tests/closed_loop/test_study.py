@@ -352,3 +352,25 @@ def test_mismatch_pool_and_dask_give_the_same_rows(built, tmp_path):
     assert pool["series"] == dask["series"]
     assert pool["speed_error"] == dask["speed_error"]
     assert pool["strict_contact"] == dask["strict_contact"]
+
+
+@pytest.mark.parametrize("kind", ["push", "mismatch"])
+def test_a_trial_the_core_fails_is_an_error_row_with_every_column(monkeypatch, kind):
+    """A WalkError in a trial's run is recorded, not fatal: one row with every column of the
+    kind, fall_cause "error", nan measurements and the error's text."""
+    from rabbit.study import mismatch
+    from rabbit.walk import WalkError
+
+    module = {"push": push, "mismatch": mismatch}[kind]
+
+    def fails(*args, **kwargs):
+        raise WalkError("the core refused it")
+
+    monkeypatch.setattr(closed_loop, "run", fails)
+    params = {"push": push.PushParams, "mismatch": mismatch.MismatchParams}[kind]()
+    row = module.trial(params, 1, 7)
+    assert list(row) == list(module.COLUMNS)
+    assert (row["survived"], row["fall_cause"], row["fall_step"]) == (0, "error", -1)
+    assert row["steps_completed"] == 0 and row["fall_detail"] == "the core refused it"
+    assert math.isnan(row["speed_error"]) and math.isnan(row["final_speed"])
+    assert row["trial"] == 1 and row["seed"] == trial_seed(7, 0)
