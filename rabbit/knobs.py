@@ -24,7 +24,7 @@ import numpy as np
 
 from .gait import Gait
 from .gait.family import FAMILY_KNOBS, GaitFamily
-from .scenario import HighLevel
+from .scenario import HighLevel, ScenarioError
 
 
 @dataclass(frozen=True)
@@ -128,3 +128,23 @@ KnobMap = GaitKnobs | FamilyKnobs
 
 def knob_map(gait: Gait | GaitFamily, params: HighLevel) -> KnobMap:
     return FamilyKnobs(gait, params) if isinstance(gait, GaitFamily) else GaitKnobs(gait, params)
+
+
+def scenario_knobs(
+    gait: Gait | GaitFamily,
+    params: HighLevel,
+    active,
+    *,
+    prefix: str = "",
+    family_hint: str = "the gait 'family'",
+) -> KnobMap:
+    """The knob map of a gait for a scenario's active knobs: ScenarioError when the knob
+    'pace' is active on a single gait (the pace moves along a gait family). prefix starts the
+    message (e.g. the scenario's name), family_hint says how to name a family there."""
+    knobs = knob_map(gait, params)
+    if "pace" in active and not isinstance(gait, GaitFamily):
+        raise ScenarioError(
+            f"{prefix}the knob 'pace' needs a gait family, but '{gait.name}' is a single gait; "
+            f"use {family_hint} or knobs from ('torso', 'step_length')"
+        )
+    return knobs

@@ -27,8 +27,7 @@ from ._cli import InputError, Parser, one_line, out_dir, refuse_inside
 from ._cli import run as run_cli
 from ._library import load_library
 from .gait import Gait, load_gait
-from .gait.family import GaitFamily
-from .knobs import knob_map
+from .knobs import scenario_knobs
 from .reachable import reachable_range
 from .results import (
     RunResults,
@@ -136,12 +135,9 @@ def simulate(
     if figures and animation:
         check_animation_steps(animation_steps, n_steps)
     g = load_gait(gait or sc.gait, model=model or sc.model)
-    knobs = knob_map(g, sc.high_level)
-    if "pace" in sc.knobs and not isinstance(g, GaitFamily):
-        raise ScenarioError(
-            f"scenario {sc.name}: the knob 'pace' needs a gait family, but '{g.name}' is a "
-            "single gait; use --gait family or knobs from ('torso', 'step_length')"
-        )
+    knobs = scenario_knobs(
+        g, sc.high_level, sc.knobs, prefix=f"scenario {sc.name}: ", family_hint="--gait family"
+    )
     say = (lambda m: print(m, file=sys.stderr, flush=True)) if progress else (lambda m: None)
     notes: list[str] = []
 

@@ -65,18 +65,10 @@ def knobs_and_range(
 ):
     """(knob map, reachable speed range) of a gait under high-level settings, once per
     process (the range is a march along the valid region: tens of milliseconds)."""
-    from ..gait.family import GaitFamily
-    from ..knobs import knob_map
+    from ..knobs import scenario_knobs
     from ..reachable import reachable_range
-    from ..scenario import ScenarioError
 
-    g = gait(gait_name, model)
-    knobs = knob_map(g, high_level)
-    if "pace" in active and not isinstance(g, GaitFamily):
-        raise ScenarioError(
-            f"the knob 'pace' needs a gait family, but '{g.name}' is a single gait; use the "
-            "gait 'family' or knobs from ('torso', 'step_length')"
-        )
+    knobs = scenario_knobs(gait(gait_name, model), high_level, active)
     return knobs, reachable_range(knobs, active, high_level)
 
 
