@@ -98,6 +98,17 @@ static int apply_limits(rabbit_walk* w, const double* x, const double* cmd, doub
   return 0;
 }
 
+/* The step's peaks of the commanded and applied torque, and a tick where the filter acted. */
+static void count(rabbit_walk* w, const double* cmd, const double* u, int st) {
+  rabbit_walk_stats* s = &w->data.stats;
+  int i;
+  for (i = 0; i < RABBIT_NU; ++i) {
+    s->peak_abs_u_cmd = fmax(s->peak_abs_u_cmd, fabs(cmd[i]));
+    s->peak_abs_u = fmax(s->peak_abs_u, fabs(u[i]));
+  }
+  if (st == RABBIT_TF_ACTIVE || st == RABBIT_TF_INFEASIBLE) s->filter_ticks += 1;
+}
+
 /* The applied torque u from x on: the plant gets clip(clip(u(t)) + u_hold) over the tick,
  * u_hold = u - clip(x[10:14]) held (0 when neither the filter nor the limit acted). */
 static void hold(rabbit_walk* w, const double* x, const double* u) {
@@ -116,7 +127,6 @@ static void hold(rabbit_walk* w, const double* x, const double* u) {
 
 int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed) {
   rabbit_walk_data* d = &w->data;
-  rabbit_walk_stats* s = &d->stats;
   double cmd[RABBIT_NU], u[RABBIT_NU];
   int i, st, rc;
   *changed = 0;
@@ -124,11 +134,7 @@ int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed) {
   if (w->model.cfg.observer_gain > 0.0 && (rc = observer_update(w, x)) != 0) return rc;
   for (i = 0; i < RABBIT_NU; ++i) cmd[i] = x[10 + i] - d->dhat[i];
   if ((rc = apply_limits(w, x, cmd, u, &st)) != 0) return rc;
-  for (i = 0; i < RABBIT_NU; ++i) {
-    s->peak_abs_u_cmd = fmax(s->peak_abs_u_cmd, fabs(cmd[i]));
-    s->peak_abs_u = fmax(s->peak_abs_u, fabs(u[i]));
-  }
-  if (st == RABBIT_TF_ACTIVE || st == RABBIT_TF_INFEASIBLE) s->filter_ticks += 1;
+  count(w, cmd, u, st);
   if (w->model.cfg.torque_filter && st != RABBIT_TF_INACTIVE) {
     /* anti-windup: the integrated u restarts from the applied torque */
     for (i = 0; i < RABBIT_NU; ++i) x[10 + i] = u[i] + d->dhat[i];
@@ -140,18 +146,12 @@ int rabbit_wi_low_level_torque(rabbit_walk* w, double* x, int* changed) {
 }
 
 int rabbit_wi_low_level_after_impact(rabbit_walk* w, double* x) {
-  rabbit_walk_data* d = &w->data;
-  rabbit_walk_stats* s = &d->stats;
   double u[RABBIT_NU];
-  int i, st, rc;
+  int st, rc;
   if (!w->model.cfg.torque_filter) return 0;
   if ((rc = apply_limits(w, x, x + 10, u, &st)) != 0) return rc; /* dhat = 0: just reset */
-  for (i = 0; i < RABBIT_NU; ++i) {
-    s->peak_abs_u_cmd = fmax(s->peak_abs_u_cmd, fabs(x[10 + i]));
-    s->peak_abs_u = fmax(s->peak_abs_u, fabs(u[i]));
-  }
+  count(w, x + 10, u, st);
   if (st == RABBIT_TF_INACTIVE) return 0;
-  if (st == RABBIT_TF_ACTIVE || st == RABBIT_TF_INFEASIBLE) s->filter_ticks += 1;
   memcpy(x + 10, u, sizeof u); /* anti-windup, as at a tick start */
   hold(w, x, u);
   return 0;
