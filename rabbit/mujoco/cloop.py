@@ -26,6 +26,7 @@ from .limits import (
     CONE_TOLERANCE,
     LIFT_HEIGHT,
     LIFTOFF_GRACE,
+    MAX_UNLOADED,
     SLIP_SPEED,
     STRIKE_WINDOW,
 )
@@ -51,6 +52,16 @@ def slide_text(travel: float, max_slip: float, t: float) -> str:
     )
 
 
+def no_load_text(duration: float, limit: float) -> str:
+    """The detail of a fall "normal_force" for a stance foot without load (limit 0: strict)."""
+    if limit == 0.0:
+        return f"no load on the stance foot for a whole tick ({duration * 1e3:g} ms)"
+    return (
+        f"no load on the stance foot for {duration * 1e3:g} ms in a row "
+        f"(more than {limit * 1e3:g} ms)"
+    )
+
+
 def _config(walker, m, params, friction, contact, max_slip) -> native.Config:
     mujoco = require_mujoco()
     lib = walker.core.lib
@@ -60,7 +71,7 @@ def _config(walker, m, params, friction, contact, max_slip) -> native.Config:
     c.tibia, c.femur, c.torso = params.tibia.length, params.femur.length, params.torso.length
     c.friction, c.contact, c.max_slip = float(friction), CONTACT_CODES[contact], float(max_slip)
     c.slip_speed, c.strike_window, c.liftoff_grace = SLIP_SPEED, STRIKE_WINDOW, LIFTOFF_GRACE
-    c.lift_height, c.cone_tolerance = LIFT_HEIGHT, CONE_TOLERANCE
+    c.lift_height, c.cone_tolerance, c.max_unloaded = LIFT_HEIGHT, CONE_TOLERANCE, MAX_UNLOADED
     c.touch[:] = [int(m.sensor(f"foot_{leg}_touch").adr[0]) for leg in "ab"]
     c.geom[:] = [m.geom(f"foot_{leg}").id for leg in "ab"]
     c.floor = m.geom("floor").id
@@ -86,7 +97,7 @@ def _event_text(e, mujoco, d, friction: float, max_slip: float, fell: bool) -> t
     if kind == "lift":
         return "normal_force", f"the stance foot left the floor: {a * 1e3:.2f} mm above it"
     if kind == "no_load":
-        return "normal_force", f"no load on the stance foot for a whole tick ({a * 1e3:g} ms)"
+        return "normal_force", no_load_text(a, b)
     if kind == "scuff":
         return "scuff", (
             f"the swing foot touched the floor {a:.4f} m behind the stance foot, "
@@ -160,6 +171,8 @@ def _stats_record(s) -> dict:
         "min_stance_force": s.min_force,
         "strike_steps": int(s.strike_steps),
         "slip_ticks": int(s.slip_ticks),
+        "unloaded_ticks": int(s.unloaded_ticks),
+        "longest_unloaded": s.unloaded_max,
     }
 
 

@@ -49,6 +49,7 @@ class Config(ctypes.Structure):
         ("liftoff_grace", ctypes.c_double),
         ("lift_height", ctypes.c_double),
         ("cone_tolerance", ctypes.c_double),
+        ("max_unloaded", ctypes.c_double),
         ("touch", ctypes.c_int * 2),
         ("geom", ctypes.c_int * 2),
         ("floor", ctypes.c_int),
@@ -59,7 +60,17 @@ class Config(ctypes.Structure):
     ]
 
 
-STATS_FIELDS = ("step", "max_speed", "travel", "cone", "min_force", "strike_steps", "slip_ticks")
+STATS_FIELDS = (
+    "step",
+    "max_speed",
+    "travel",
+    "cone",
+    "min_force",
+    "strike_steps",
+    "slip_ticks",
+    "unloaded_ticks",
+    "unloaded_max",
+)
 
 
 class Stats(ctypes.Structure):
@@ -95,6 +106,7 @@ class State(ctypes.Structure):
         ("hold_set", ctypes.c_int),
         ("foot_hold", ctypes.c_double),
         ("load_seen", ctypes.c_double),
+        ("unloaded", ctypes.c_int),
         ("stats", Stats),
         ("fn", ctypes.c_double),
         ("ft", ctypes.c_double),

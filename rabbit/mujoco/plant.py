@@ -42,8 +42,11 @@ motors clamped at the torque limit), starts it at the walker's start state and w
   records keep the controller's model-predicted count, and steps.csv takes MuJoCo's:
   min_normal_force and max_friction_ratio of a step are MuJoCo's stance contact after the
   strike window and over the step, slip_ticks its slips). The stance foot must carry
-  load: more than `LIFT_HEIGHT` above the floor, or no force on it during a whole tick
-  outside the strike window, is a fall "normal_force". The swing foot touching the floor
+  load: more than `LIFT_HEIGHT` above the floor is a fall "normal_force"; so is no force on
+  it during a whole tick outside the strike window with "strict", and during more than
+  `MAX_UNLOADED` (10 ms) of ticks in a row with "slip" and "report": a shorter hop lower
+  than LIFT_HEIGHT lands again (`contact[i]["unloaded_ticks"]`, `["longest_unloaded"]`
+  count such ticks). The swing foot touching the floor
   behind the stance foot (or at it) later than `LIFTOFF_GRACE` after the step start is a
   foot scuff: a fall "scuff" (the rigid engine's scuff is also a fall). The hip, knees or
   head at or below the floor is a fall "hip_low" (the controller's hip_low at 0.45 m comes
@@ -95,6 +98,7 @@ from .limits import (
     LIFT_HEIGHT,
     LIFTOFF_GRACE,
     MAX_SLIP,
+    MAX_UNLOADED,
     NO_TORQUE_LIMIT,
     SLIP_SPEED,
     STRIKE_WINDOW,
@@ -235,14 +239,20 @@ def run_mujoco(
         fn_total, _, ratio = stance_contact()
         stats.cone = max(stats.cone, ratio)
         if not settled:
+            unloaded[0] = 0
             return None
         stats.min_force = min(stats.min_force, fn_total)
-        if stance_load_seen[0] == 0.0:
-            return fallen(
-                "normal_force",
-                f"no load on the stance foot for a whole tick ({dt * 1e3:g} ms)",
-                t,
-            )
+        if stance_load_seen[0] != 0.0:
+            unloaded[0] = 0
+        else:
+            unloaded[0] += 1
+            run = unloaded[0] * dt
+            stats.unloaded_ticks += 1
+            stats.unloaded_max = max(stats.unloaded_max, run)
+            if strict:
+                return fallen("normal_force", cloop.no_load_text(dt, 0.0), t)
+            if run > MAX_UNLOADED * (1.0 + 1e-9):
+                return fallen("normal_force", cloop.no_load_text(run, MAX_UNLOADED), t)
         speed = abs(float(vs[0]))
         stats.max_speed = max(stats.max_speed, speed)
         if foot_hold is None:
@@ -282,6 +292,7 @@ def run_mujoco(
         return None
 
     stance_load_seen = [0.0]  # the largest stance-foot force over the last tick
+    unloaded = [0]  # settled ticks in a row without stance load
     prev_qpos, prev_qvel = d.qpos.copy(), d.qvel.copy()
     wall0 = time.perf_counter()
     t = float(st["t"])

@@ -70,6 +70,8 @@ class StepStats:
         self.min_force = math.inf
         self.strike_steps = 0
         self.slip_ticks = 0
+        self.unloaded_ticks = 0
+        self.unloaded_max = 0.0
 
     def record(self) -> dict:
         return {
@@ -80,6 +82,8 @@ class StepStats:
             "min_stance_force": self.min_force,
             "strike_steps": self.strike_steps,
             "slip_ticks": self.slip_ticks,
+            "unloaded_ticks": self.unloaded_ticks,
+            "longest_unloaded": self.unloaded_max,
         }
 
 
@@ -109,6 +113,14 @@ def mujoco_notes(run: MujocoOutput) -> list[str]:
             f"MuJoCo plant: {run.real_time_factor:.2f}x real time; stance foot at most "
             f"{speed * 1e3:.2f} mm/s and {travel * 1e3:.3f} mm from where it settled"
         )
+        unloaded = [c for c in run.contact if c["unloaded_ticks"]]
+        if unloaded:
+            longest = max(c["longest_unloaded"] for c in unloaded)
+            out.append(
+                f"MuJoCo plant: the stance foot carried no load in "
+                f"{sum(c['unloaded_ticks'] for c in unloaded)} ticks of {len(unloaded)} steps "
+                f"(hops; the longest {longest * 1e3:g} ms, first in step {unloaded[0]['step']})"
+            )
     return out
 
 
@@ -130,4 +142,6 @@ def mujoco_provenance(run: MujocoOutput) -> dict:
         "max_stance_travel": max((c["max_stance_travel"] for c in contact), default=None),
         "max_cone_ratio": max((c["max_cone_ratio"] for c in contact), default=None),
         "slip_ticks": sum(c["slip_ticks"] for c in contact),
+        "unloaded_ticks": sum(c["unloaded_ticks"] for c in contact),
+        "longest_unloaded": max((c["longest_unloaded"] for c in contact), default=None),
     }

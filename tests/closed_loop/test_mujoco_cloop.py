@@ -12,6 +12,7 @@ the Python loop, its reference (rabbit.mujoco.plant):
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 from pathlib import Path
 
@@ -26,10 +27,11 @@ from rabbit.gait import load_gait  # noqa: E402
 from rabbit.hybrid import HybridOptions  # noqa: E402
 from rabbit.knobs import knob_map  # noqa: E402
 from rabbit.mujoco import native  # noqa: E402
+from rabbit.mujoco.limits import MAX_UNLOADED  # noqa: E402
 from rabbit.mujoco.plant import run_mujoco  # noqa: E402
 from rabbit.mujoco.plant_output import mujoco_notes  # noqa: E402
 from rabbit.reachable import reachable_range  # noqa: E402
-from rabbit.scenario import Demand, Scenario  # noqa: E402
+from rabbit.scenario import Demand, Scenario, load_scenario  # noqa: E402
 from rabbit.study import closed_loop  # noqa: E402
 from rabbit.study.push import PushParams, scenario  # noqa: E402
 from rabbit.walk import Core, Walker  # noqa: E402
@@ -85,6 +87,24 @@ def test_c_loop_carries_a_pulse_bit_for_bit(family):
     _same(py, c)
     assert len(py.steps) >= 2 and py.steps["disturbed"][1] == 1.0
     assert np.abs(py.samples["tau"]).max() == 20.0
+
+
+def test_a_hop_is_not_a_fall_and_both_loops_count_it(family):
+    """paper-disturbance's +100 N m pulses in steps 1 and 2 (its observer_gain 300): at each
+    pulse's end the stance foot carries no load for a few ticks and lands again. With
+    contact "slip" that is a hop, not a fall (at most MAX_UNLOADED in a row); both loops
+    count the ticks alike, bit for bit."""
+    base = load_scenario("paper-disturbance")
+    sc = dataclasses.replace(
+        base, steps=4, disturbance=dataclasses.replace(base.disturbance, first_step=1, n_steps=2)
+    )
+    py, c = _both(lambda: closed_loop.walker(sc), family.library.params, sc.steps, contact="slip")
+    _same(py, c)
+    assert c.fall is None and len(c.steps) == sc.steps
+    hops = [r for r in c.contact if r["unloaded_ticks"] > 0]
+    assert hops and {r["step"] for r in hops} <= {1, 2, 3}
+    assert all(0.0 < r["longest_unloaded"] <= MAX_UNLOADED for r in hops)
+    assert any("carried no load" in n for n in mujoco_notes(c))
 
 
 def test_c_loop_diverges_like_the_python_loop(family, capfd):

@@ -29,7 +29,7 @@ from rabbit import walk_config  # noqa: E402
 from rabbit.gait import load_gait  # noqa: E402
 from rabbit.hybrid import HybridOptions  # noqa: E402
 from rabbit.knobs import knob_map  # noqa: E402
-from rabbit.mujoco.plant import SLIP_SPEED, run_mujoco  # noqa: E402
+from rabbit.mujoco.plant import MAX_UNLOADED, SLIP_SPEED, run_mujoco  # noqa: E402
 from rabbit.mujoco.plant_output import MujocoOutput  # noqa: E402
 from rabbit.reachable import reachable_range  # noqa: E402
 from rabbit.scenario import Demand, Plant, Scenario, ScenarioError, load_scenario  # noqa: E402
@@ -114,7 +114,9 @@ def test_rigid_stick_slip_and_mujoco_agree_on_a_sliding_stance(family, mu):
     stick-slip judge (rigid Coulomb contact) and MuJoCo's soft contact agree on when the
     foot starts to slide (|dx_f| past SLIP_SPEED) to 2 ms (measured: 1 ms or less) and end
     the walk the same way; MuJoCo's foot sphere unloads a little sooner than the rigid
-    foot's F_n crosses zero, within 15 ms (measured 5-9 ms)."""
+    foot's F_n crosses zero, within 15 ms (measured 2-9 ms). MuJoCo's run ends when its foot
+    has carried no load for more than MAX_UNLOADED in a row, so the unloading began
+    MAX_UNLOADED (10 ticks) before that fall."""
     rigid = _walker(family, friction=mu).run(3)
     foot = rigid.samples["stance_foot"]
     moving = np.flatnonzero(np.abs(foot[:, 1]) > SLIP_SPEED)
@@ -129,7 +131,9 @@ def test_rigid_stick_slip_and_mujoco_agree_on_a_sliding_stance(family, mu):
     assert rigid.fall is not None and out.fall is not None
     assert rigid.fall.cause == out.fall.cause == "normal_force"
     assert rigid.fall.step == out.fall.step == 0
-    assert 0.0 <= rigid.fall.time - out.fall.time <= 15e-3
+    assert out.fall.detail.startswith("no load on the stance foot"), out.fall
+    t_unload = out.fall.time - MAX_UNLOADED
+    assert 0.0 <= rigid.fall.time - t_unload <= 15e-3
 
 
 def test_engine_in_a_scenario_file(tmp_path):

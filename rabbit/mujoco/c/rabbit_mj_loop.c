@@ -111,6 +111,8 @@ static void stats_begin(rabbit_mj_stats* st, int index) {
   st->min_force = INFINITY;
   st->strike_steps = 0.0;
   st->slip_ticks = 0.0;
+  st->unloaded_ticks = 0.0;
+  st->unloaded_max = 0.0;
 }
 
 /* The hip, knees and head above the floor (contact_check's first test); 0 or a fall. */
@@ -165,6 +167,28 @@ static int hold_check(const rabbit_mj_config* c, rabbit_mj_state* s, rabbit_mj_b
   return 0;
 }
 
+/* A settled tick without stance load: strict, a fall; report and slip, a fall once the run of
+ * such ticks lasts longer than max_unloaded (a hop the contact lands from is not a fall). */
+static int unloaded_check(const rabbit_mj_config* c, rabbit_mj_state* s, rabbit_mj_buffers* io) {
+  if (s->load_seen != 0.0) {
+    s->unloaded = 0;
+    return 0;
+  }
+  s->unloaded += 1;
+  double run = s->unloaded * s->dt;
+  s->stats.unloaded_ticks += 1.0;
+  if (run > s->stats.unloaded_max) s->stats.unloaded_max = run;
+  if (c->contact == 1) {
+    event(s, io, RABBIT_MJ_EV_NO_LOAD, s->t, s->dt, 0.0);
+    return 1;
+  }
+  if (run > c->max_unloaded * (1.0 + 1e-9)) {
+    event(s, io, RABBIT_MJ_EV_NO_LOAD, s->t, run, c->max_unloaded);
+    return 1;
+  }
+  return 0;
+}
+
 /* plant.contact_check: the engine's checks on the state at a control tick. */
 static int contact_check(const rabbit_mj_config* c, const mjModel* m, const mjData* d,
                          rabbit_mj_state* s, rabbit_mj_buffers* io) {
@@ -182,12 +206,12 @@ static int contact_check(const rabbit_mj_config* c, const mjModel* m, const mjDa
   }
   floor_contact(c, m, d, s->stance, &s->fn, &s->ft, &ratio);
   if (ratio > s->stats.cone) s->stats.cone = ratio;
-  if (!settled) return 0;
-  if (s->fn < s->stats.min_force) s->stats.min_force = s->fn;
-  if (s->load_seen == 0.0) {
-    event(s, io, RABBIT_MJ_EV_NO_LOAD, s->t, s->dt, 0.0);
-    return RABBIT_MJ_FELL;
+  if (!settled) {
+    s->unloaded = 0;
+    return 0;
   }
+  if (s->fn < s->stats.min_force) s->stats.min_force = s->fn;
+  if (unloaded_check(c, s, io)) return RABBIT_MJ_FELL;
   return hold_check(c, s, io, ps, vs, ratio);
 }
 

@@ -45,7 +45,7 @@ enum {
   RABBIT_MJ_EV_SLIP_CONE = 2,    /* MuJoCo's stance force outside the cone: a = |F_t| / F_n */
   RABBIT_MJ_EV_HIP_LOW = 3,      /* the hip, a knee or the head at the floor: a = z [m] */
   RABBIT_MJ_EV_LIFT = 4,         /* the stance foot above the floor: a = height [m] */
-  RABBIT_MJ_EV_NO_LOAD = 5,      /* no stance load for a whole tick: a = dt [s] */
+  RABBIT_MJ_EV_NO_LOAD = 5,      /* no stance load: a = for how long [s], b = the limit (0: strict) */
   RABBIT_MJ_EV_SCUFF = 6,        /* a = distance behind the stance foot [m], b = time into the step [s] */
   RABBIT_MJ_EV_NOT_FINITE = 7,   /* the MuJoCo state is not finite (at a tick's checks) */
   RABBIT_MJ_EV_DIVERGED = 8,     /* non-finite state or a bad warning before the controller */
@@ -70,6 +70,7 @@ typedef struct {
   int contact;                       /* 0 report, 1 strict, 2 slip (fall past max_slip) */
   double max_slip;                   /* [m] contact "slip": the stance foot's allowed slide */
   double slip_speed, strike_window, liftoff_grace, lift_height, cone_tolerance;
+  double max_unloaded;                /* [s] report/slip: the longest stance run without load */
   int touch[2];                      /* sensordata address of the touch sensors of feet a, b */
   int geom[2];                       /* geom ids of feet a, b */
   int floor;                         /* geom id of the floor */
@@ -82,6 +83,7 @@ typedef struct {
 /* One step's contact statistics (MujocoOutput.contact), all doubles. */
 typedef struct {
   double step, max_speed, travel, cone, min_force, strike_steps, slip_ticks;
+  double unloaded_ticks, unloaded_max; /* ticks without stance load; the longest run [s] */
 } rabbit_mj_stats;
 
 typedef struct {
@@ -100,6 +102,7 @@ typedef struct {
   double t_impact, x_pre[10], v_strike[2];
   int hold_set;
   double foot_hold, load_seen;
+  int unloaded;                /* settled ticks in a row without stance load */
   rabbit_mj_stats stats;       /* the current step's */
   double fn, ft;               /* MuJoCo's stance contact at the last tick's checks [N] */
 } rabbit_mj_state;
