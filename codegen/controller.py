@@ -137,6 +137,7 @@ class FLBS:
         # Along the actual plant (disturbance included), by AD: an independent check.
         self.dV = ca.jtimes(V, ca.vertcat(self.x, ca.vec(beta)), ca.vertcat(self.dx, ca.vec(dbeta)))
         self.u_io = ca.solve(LgLfy, -Lf2y - l2 * (dy + l1 * y) - l1 * dy - y)
+        self.LgLfy = LgLfy
 
         foot = kinematics.swing_foot(q, p)
         self.foot_p = foot
@@ -255,9 +256,13 @@ def add_control_functions(mod: CModule, M: int, p: ModelParams) -> None:
     )
     mod.add(
         f"{pre}_u_io",
-        "Input-output linearizing u: the torque with S_L = 0 at (q, dq) (initial u, impact).",
+        "Input-output linearizing u: the torque with S_L = 0 at (q, dq) (initial u, impact), "
+        "and the decoupling matrix LgLfy (the torque filter's metric at the torque limit).",
         [("q", c.q, Q_DOC), ("dq", c.dq, DQ_DOC), *common],
-        [("u", c.u_io, "u = LgLfy^-1 (-Lf2y - l2 (dy + l1 y) - l1 dy - y) [N m]")],
+        [
+            ("u", c.u_io, "u = LgLfy^-1 (-Lf2y - l2 (dy + l1 y) - l1 dy - y) [N m]"),
+            ("LgLfy", c.LgLfy, "decoupling matrix d(ddy)/du = H D^-1 B (4 x 4) [1/(kg m^2)]"),
+        ],
     )
     monitor_outs = [
         ("foot_p", c.foot_p, "swing-foot position (x, y) [m]; the guard is y = 0"),

@@ -41,6 +41,7 @@
   WALK_SAME_PORT(M, CONTROL, MONITOR_RES_V_L);                                          \
   WALK_SAME_PORT(M, CONTROL, DU_ARG_OPTS);                                              \
   WALK_SAME_PORT(M, CONTROL, U_IO_ARG_GAINS);                                           \
+  WALK_SAME_PORT(M, CONTROL, U_IO_RES_LGLFY);                                           \
   WALK_SAME_PORT(M, GAIT, HZD_RES_STEP_TIME);                                           \
   WALK_SAME_PORT(M, GAIT, HZD_RES_DELTA2);                                              \
   WALK_SAME_PORT(M, GAIT, HZD_RES_ZETA_MINUS);                                          \

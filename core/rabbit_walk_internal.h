@@ -114,6 +114,8 @@ int rabbit_wi_knob_beta(rabbit_walk* w, const double* k, double* beta);
 void rabbit_wi_knob_physical(const rabbit_walk* w, const double* k, double* phys);
 int rabbit_wi_u_io(rabbit_walk* w, const double* q, const double* dq, const double* beta,
                    const double* dbeta, double* u);
+/* The decoupling matrix A = LgLfy = d(ddy)/du (16, column-major) at x on the tick's gait. */
+int rabbit_wi_decoupling(rabbit_walk* w, const double* x, double* A);
 
 /* ---- rabbit_walk_reference.c */
 double rabbit_wi_clamp(double v, double lo, double hi);

@@ -16,6 +16,18 @@ int rabbit_wi_u_io(rabbit_walk* w, const double* q, const double* dq, const doub
   return rabbit_wi_call(w, RABBIT_WALK_FN_U_IO);
 }
 
+int rabbit_wi_decoupling(rabbit_walk* w, const double* x, double* A) {
+  const double** arg = w->work.arg;
+  arg[RABBIT_WI_CTL(U_IO_ARG_Q)] = x;
+  arg[RABBIT_WI_CTL(U_IO_ARG_DQ)] = x + 5;
+  arg[RABBIT_WI_CTL(U_IO_ARG_BETA)] = w->data.beta;
+  arg[RABBIT_WI_CTL(U_IO_ARG_DBETA)] = w->data.dbeta;
+  arg[RABBIT_WI_CTL(U_IO_ARG_GAINS)] = w->model.gains;
+  rabbit_wi_clear_res(w, RABBIT_WI_CTL(U_IO_N_OUT));
+  w->work.res[RABBIT_WI_CTL(U_IO_RES_LGLFY)] = A;
+  return rabbit_wi_call(w, RABBIT_WALK_FN_U_IO);
+}
+
 int rabbit_walk_hzd(rabbit_walk* w, const double* beta, double* step_time, double* delta2) {
   w->work.arg[RABBIT_WI_GAIT(HZD_ARG_BETA)] = beta;
   rabbit_wi_clear_res(w, RABBIT_WI_GAIT(HZD_N_OUT));

@@ -1,7 +1,9 @@
 /* rabbit_walk_robust.c -- the low level's robustness, on the controller's model at the
  * measured state: the generalized-momentum disturbance observer (De Luca and Mattone 2003)
- * and the contact-constrained torques (the torque filter of rabbit_torque_filter.h) with
- * anti-windup, which together make the torque the plant applies over a tick. */
+ * and the contact-constrained torques (the torque filter of rabbit_torque_filter.h; where
+ * only the torque limit binds, the outputs' metric of rabbit_torque_box.h) with anti-windup,
+ * which together make the torque the plant applies over a tick. */
+#include "rabbit_torque_box.h"
 #include "rabbit_torque_filter.h"
 #include "rabbit_walk_internal.h"
 
@@ -75,6 +77,25 @@ static int observer_update(rabbit_walk* w, const double* x) {
   return 0;
 }
 
+/* Only the limit acted (the filter's u = clip(cmd)): the torque in the box closest to cmd in
+ * the outputs' metric |LgLfy (u - cmd)| instead (rabbit_torque_box.h), if the contact still
+ * holds there (else the clipped u stays). */
+static int output_metric_clip(rabbit_walk* w, const double* x,
+                              const rabbit_torque_filter_params* p, const double* F0,
+                              const double* Fu, const double* cmd, double* u) {
+  double A[16], v[RABBIT_NU], Ft = F0[0], Fn = F0[1];
+  int i, rc;
+  if ((rc = rabbit_wi_decoupling(w, x, A)) != 0) return rc;
+  if (rabbit_torque_box_lsq(A, cmd, p->limit, v) != RABBIT_TB_SOLVED) return 0;
+  for (i = 0; i < RABBIT_NU; ++i) {
+    Ft += Fu[2 * i] * v[i];
+    Fn += Fu[2 * i + 1] * v[i];
+  }
+  if (!(Fn >= p->normal_force_min) || (p->mu_c > 0.0 && !(fabs(Ft) <= p->mu_c * Fn))) return 0;
+  memcpy(u, v, sizeof v);
+  return 0;
+}
+
 /* The commanded cmd -> the applied u: the filter, or the limit alone (*st as the filter's). */
 static int apply_limits(rabbit_walk* w, const double* x, const double* cmd, double* u, int* st) {
   const rabbit_walk_config* g = &w->model.cfg;
@@ -95,7 +116,7 @@ static int apply_limits(rabbit_walk* w, const double* x, const double* cmd, doub
   /* st < 0 (a non-finite state; never seen otherwise): u is the clipped command and the
    * fall checks see the state diverge */
   *st = rabbit_torque_filter(&p, F0, Fu, cmd, u, NULL);
-  return 0;
+  return *st == RABBIT_TF_CLIPPED ? output_metric_clip(w, x, &p, F0, Fu, cmd, u) : 0;
 }
 
 /* The step's peaks of the commanded and applied torque, and a tick where the filter acted. */

@@ -10,6 +10,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from conftest import REPO_ROOT, requires_gcc
 
@@ -99,3 +100,21 @@ def test_a_push_study_on_mujoco(tmp_path):
     assert row["max_friction_ratio"] == max(
         c["max_cone_ratio"] for c in out.contact if c["step"] in closed
     )
+
+
+def test_a_late_pulse_that_saturates_the_stance_hip_is_walked_through():
+    """+100 N m from phase 0.839 of step 3 (a trial of the +100 N m class, seed 11): the
+    onset's unknown tick leaves a tracking error whose correction, on top of the cancelling
+    torque, reaches the 150 N m limit. Clipping each joint on its own then held the stance
+    hip at the limit for some 60 ms while the outputs diverged, and the robot fell back
+    (theta_dot_reversed in step 3, measured); with the limit taken in the outputs' metric
+    (core/rabbit_torque_box.c) the limit binds for a few ticks (8, measured) and the walk
+    goes on."""
+    sc = push.scenario(push.PushParams(), 100.0, 0.839)
+    out = closed_loop.walker(sc).run(10)
+    s = out.samples
+    applied = s["x"][:, 10:14] - s["dhat"]
+    at_limit = np.abs(applied).max(axis=1) >= 150.0 - 1e-9
+    assert at_limit.sum() >= 3  # the limit binds
+    assert out.fall is None, out.fall
+    assert s["step"][-1] >= 9
