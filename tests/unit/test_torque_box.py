@@ -11,16 +11,14 @@ minimum to 1e-9 relative.
 from __future__ import annotations
 
 import ctypes
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
+from c_source_support import compile_unit
 from conftest import REPO_ROOT
 from scipy.optimize import lsq_linear
 
 CORE = REPO_ROOT / "core"
-STRICT = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2", "-fPIC", "-shared"]
 INSIDE, SOLVED, FALLBACK = 0, 1, 2
 D4, D16 = ctypes.c_double * 4, ctypes.c_double * 16
 L = 150.0
@@ -28,13 +26,7 @@ L = 150.0
 
 @pytest.fixture(scope="module")
 def box(tmp_path_factory):
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc is not installed")
-    out = tmp_path_factory.mktemp("tb") / "libtb.so"
-    cmd = ["gcc", *STRICT, str(CORE / "rabbit_torque_box.c"), "-o", str(out), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr  # warning-free under -Werror
-    lib = ctypes.CDLL(str(out))
+    lib = compile_unit(CORE / "rabbit_torque_box.c", tmp_path_factory.mktemp("tb"))
     lib.rabbit_torque_box_lsq.restype = ctypes.c_int
 
     def call(A, c, limit=L):

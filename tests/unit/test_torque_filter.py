@@ -27,15 +27,13 @@ from __future__ import annotations
 
 import ctypes
 import math
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
+from c_source_support import compile_unit
 from conftest import REPO_ROOT, requires_gcc
 
 CORE = REPO_ROOT / "core"
-STRICT = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2", "-fPIC", "-shared"]
 
 INACTIVE, CLIPPED, ACTIVE, INFEASIBLE, ERROR, FAILED = 0, 1, 2, 3, -1, -2
 FAST, DUAL, ENUMERATE = 1, 2, 3
@@ -72,13 +70,7 @@ D8 = ctypes.c_double * 8
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory):
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc is not installed")
-    out = tmp_path_factory.mktemp("tf") / "libtf.so"
-    cmd = ["gcc", *STRICT, str(CORE / "rabbit_torque_filter.c"), "-o", str(out), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr  # warning-free under -Werror
-    lib = ctypes.CDLL(str(out))
+    lib = compile_unit(CORE / "rabbit_torque_filter.c", tmp_path_factory.mktemp("tf"))
     lib.rabbit_torque_filter_ex.restype = ctypes.c_int
     lib.rabbit_torque_filter.restype = ctypes.c_int
     return lib
