@@ -30,6 +30,8 @@ class Demand:
     kind "steps": `initial` [m/s], then each (after_step, speed) of `changes` applies from
     step index after_step on (0-based: "1.8 after step 15" = from the 16th step).
     kind "sine": mean + amplitude sin(2 pi s / period) (period in steps).
+    The run's demand is the C scenario driver's (rabbit_walk_scenario_demand); `value` is the
+    same function for the reports, tied to it bit for bit (tests/unit/test_core_contract.py).
     """
 
     kind: str = "steps"
@@ -47,13 +49,6 @@ class Demand:
             if s >= after:
                 v = speed
         return v
-
-    def derivative(self, s: float) -> float:
-        """dv/ds [m/s per step] (0 between the jumps of a step demand)."""
-        if self.kind == "sine":
-            w = 2.0 * math.pi / self.period
-            return self.amplitude * w * math.cos(w * s)
-        return 0.0
 
     def of_step(self, i: int) -> float:
         """The demand of step i (its middle for a sine)."""
@@ -175,9 +170,6 @@ class Disturbance:
     first_step: int = 0
     phase: float = 0.0
     n_steps: int = 0
-
-    def active_in(self, i: int) -> bool:
-        return self.amplitude != 0.0 and self.first_step <= i < self.first_step + self.n_steps
 
 
 @dataclass(frozen=True)

@@ -78,6 +78,8 @@ SIGNATURES = {
     "rabbit_walk_default_config": (None, [_P]),
     "rabbit_walk_scenario_default": (None, [_P]),
     "rabbit_walk_scenario_check": (ctypes.c_char_p, [_P]),
+    "rabbit_walk_scenario_demand": (_D, [_P, _D]),
+    "rabbit_walk_scenario_demand_rate": (_D, [_P, _D]),
     "rabbit_walk_set_input": (None, [_P, _P, _P]),
     "rabbit_walk_set_demand": (None, [_P, _D, _D]),
     "rabbit_walk_set_step_demand": (None, [_P, _D]),

@@ -227,3 +227,25 @@ def test_demand_and_disturbance_defaults_are_the_c_scenario_defaults(c_scenario)
     # the one difference: a sine's mean is 1.0 m/s in Python and 0 in C, where it is only
     # read with demand_kind = sine, which a caller sets together with its mean
     assert (c_scenario["demand_mean"], dm.mean) == (0.0, 1.0)
+
+
+@pytest.mark.parametrize("name", ["paper-step", "paper-sine"])
+def test_the_python_demand_is_the_c_drivers_bit_for_bit(core, name):
+    """Demand.value (the reports) and rabbit_walk_scenario_demand (the run) on 4,000 points of
+    s, the step demand's change points included; the C rate against central differences of
+    the C demand."""
+    from rabbit.scenario import load_scenario
+
+    sc = load_scenario(name)
+    drv = walk_config.driver(core, sc)
+    s_grid = np.concatenate(
+        [np.linspace(0.0, sc.steps, 4000), [float(a) for a, _ in sc.demand.changes]]
+    )
+    py = [sc.demand.value(float(s)) for s in s_grid]
+    c = [core.lib.rabbit_walk_scenario_demand(drv.address, float(s)) for s in s_grid]
+    assert py == c
+    h = 1e-6
+    for s in (0.3, 7.1, 22.9, 41.05):
+        v = [core.lib.rabbit_walk_scenario_demand(drv.address, s + e) for e in (h, -h)]
+        rate = core.lib.rabbit_walk_scenario_demand_rate(drv.address, s)
+        assert rate == pytest.approx((v[0] - v[1]) / (2 * h), rel=1e-6, abs=1e-9)
