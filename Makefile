@@ -42,8 +42,12 @@ generate: setup
 # The layers: tests/unit (kernels, maps, tables, binding), tests/closed_loop (runs of the C
 # core's loop, the studies), tests/cli (the commands, their files and errors) and tests/toolchain
 # (codegen, the MuJoCo export, compiling, sanitizers, the wheel, the optimizer).
+# make test runs on $(TEST_JOBS) pytest-xdist workers, a test file per worker at a time (a file's
+# fixtures and folders stay on one worker; each worker builds into its own cache).
+TEST_JOBS ?= 2
+
 test: setup
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_JOBS) --dist loadfile
 
 test-fast: setup
 	$(BIN)/python -m pytest tests/unit

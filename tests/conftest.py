@@ -1,11 +1,15 @@
 """Shared fixtures and an independent numpy re-implementation of the SPEC's kinematics.
 
-Isolation: the whole session builds into a temporary cache (RABBIT_CACHE_DIR), reads the
+Isolation: the whole session builds into a cache of its own (RABBIT_CACHE_DIR), reads the
 repository's generated/ and core/ (RABBIT_GENERATED_DIR, RABBIT_CORE_DIR unset) and finds
-the compiler as a user would (RABBIT_CC unset), so no test writes into the repository or
-the user's ~/.cache. A test that changes any RABBIT_* variable does it through
-`monkeypatch` and the `fresh_library_cache` fixture, which waits for background builds,
-empties rabbit._library._CACHE before the test and restores it after.
+the compiler as a user would (RABBIT_CC unset), so no test writes into the repository's
+sources or the user's ~/.cache. That cache is build/test-cache/<worker> (one per
+pytest-xdist worker; `make clean` removes it), kept between sessions: its libraries and
+generated models are keyed by their sources and checked before use (rabbit._native), so a
+session after an unchanged one compiles nothing. A session that finds the folder held by
+another one builds into a temporary folder instead. A test that changes any RABBIT_*
+variable does it through `monkeypatch` and the `fresh_library_cache` fixture, which waits
+for background builds, empties rabbit._library._CACHE before the test and restores it after.
 
 The numpy helpers below are written from SPEC section 3 alone (not from codegen/): every
 point of the robot is a linear combination of the link directions
@@ -14,9 +18,12 @@ e(a) = (-cos a, sin a), with coefficients read off the SPEC formulas.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
+from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -29,20 +36,34 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 GENERATED_DIR = REPO_ROOT / "generated"
 MODELS_DIR = REPO_ROOT / "rabbit" / "models"
 ENV_VARS = ("RABBIT_CACHE_DIR", "RABBIT_GENERATED_DIR", "RABBIT_CORE_DIR", "RABBIT_CC")
+TEST_CACHE = REPO_ROOT / "build" / "test-cache"
+
+
+@contextmanager
+def _session_cache(tmp_path_factory) -> Iterator[Path]:
+    """build/test-cache/<worker>, locked for the session; a temporary folder when it is held."""
+    cache = TEST_CACHE / os.environ.get("PYTEST_XDIST_WORKER", "main")
+    cache.mkdir(parents=True, exist_ok=True)
+    with open(cache.with_suffix(".lock"), "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            cache = tmp_path_factory.mktemp("rabbit-cache")
+        yield cache
 
 
 @pytest.fixture(scope="session", autouse=True)
 def isolated_environment(tmp_path_factory):
-    """One temporary build cache for the session; default generated/ and compiler lookup."""
+    """The session's build cache (`_session_cache`); default generated/ and compiler lookup."""
     saved = {k: os.environ.get(k) for k in ENV_VARS}
-    cache = tmp_path_factory.mktemp("rabbit-cache")
-    os.environ["RABBIT_CACHE_DIR"] = str(cache)
-    os.environ.pop("RABBIT_GENERATED_DIR", None)
-    os.environ.pop("RABBIT_CORE_DIR", None)
-    os.environ.pop("RABBIT_CC", None)
-    _library._CACHE.clear()
-    yield cache
-    _library._CACHE.clear()
+    with _session_cache(tmp_path_factory) as cache:
+        os.environ["RABBIT_CACHE_DIR"] = str(cache)
+        os.environ.pop("RABBIT_GENERATED_DIR", None)
+        os.environ.pop("RABBIT_CORE_DIR", None)
+        os.environ.pop("RABBIT_CC", None)
+        _library._CACHE.clear()
+        yield cache
+        _library._CACHE.clear()
     for k, v in saved.items():
         if v is None:
             os.environ.pop(k, None)
