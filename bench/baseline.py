@@ -25,9 +25,10 @@ class SolveIvpBaseline:
         from scipy.integrate import solve_ivp
 
         from rabbit.gait import Gait
-        from rabbit.hybrid import FLBSGains, post_impact_orbit_state
         from rabbit.knobs import knob_map
         from rabbit.scenario import Scenario, load_scenario
+        from rabbit.sim.options import FLBSGains
+        from rabbit.sim.orbit_start import post_impact_orbit_state
 
         self._solve_ivp = solve_ivp
         self.sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)

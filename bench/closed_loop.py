@@ -156,14 +156,16 @@ def run(ctx) -> list[Row]:
 def _inputs(library) -> dict:
     """Representative inputs of every function the C core calls (family at 1.0 m/s)."""
     from rabbit.gait import Limits, load_gait
-    from rabbit.hybrid import PAPER_GAINS, HybridOptions, HybridSimulator, post_impact_orbit_state
+    from rabbit.sim.low_level import LowLevel
+    from rabbit.sim.options import PAPER_GAINS, HybridOptions
+    from rabbit.sim.orbit_start import post_impact_orbit_state
 
     fam = load_gait("family")
     M = fam.M
     beta = fam.beta([1.0, 0.0, 0.0])[0]
     zero = np.zeros_like(beta)
     q, dq = post_impact_orbit_state(library, beta)
-    x = HybridSimulator(M, HybridOptions(), library=library).initial_state(q, dq, beta)
+    x = LowLevel(M, HybridOptions(), library=library).initial_state(q, dq, beta)
     gains, tau, opts = PAPER_GAINS.as_vector(), np.zeros(4), np.array([0.1, 150.0])
     c, dc = fam.chart(1.0)
     pre, gp = f"rabbit_control_m{M}", f"rabbit_gait_m{M}"

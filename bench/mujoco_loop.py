@@ -32,10 +32,10 @@ EVERY = 20  # ticks between two bare blocks' start states
 def _walker():
     from rabbit import walk_config
     from rabbit.gait import load_gait
-    from rabbit.hybrid import HybridOptions
     from rabbit.knobs import knob_map
     from rabbit.reachable import reachable_range
     from rabbit.scenario import Demand, Scenario
+    from rabbit.sim.options import HybridOptions
     from rabbit.study.closed_loop import gait
     from rabbit.walk import Core, Walker
 

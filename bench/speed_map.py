@@ -9,8 +9,8 @@ machine from Python) is timed interleaved with the compiled call from Python, an
 "interpreter / compiled, both from Python" of the same run is a row of its own (unit x), with
 the largest difference of F and dF between the two in its extra fields.
 
-The numerical alternative: simulate the closed loop (rabbit.hybrid, the FLBS low level in C,
-no high level) on the gait from a start 5 % faster than the orbit, one step at a time, until
+The numerical alternative: simulate the closed loop (rabbit.sim.commanded, the FLBS low level
+in C, no high level) on the gait from a start 5 % faster than the orbit, one step at a time, until
 the per-step speed converges (|v_k - v_(k-1)| < 1e-6 m/s); the Jacobian by central
 differences takes two more simulations per knob. The knobs are beta_c (torso angle,
 step length): an arbitrary entry of beta cannot be perturbed alone without breaking impact
@@ -35,14 +35,15 @@ MAX_STEPS = 80
 
 def simulated_speed(sim, library, beta, tol: float = TOL) -> tuple[float, int]:
     """Walked speed of the closed loop on beta after convergence, and the steps it took."""
-    from rabbit.hybrid import post_impact_orbit_state
+    from rabbit.sim.commanded import run_commanded, start_state
+    from rabbit.sim.orbit_start import post_impact_orbit_state
 
     q, dq = post_impact_orbit_state(library, beta)
     x0 = sim.initial_state(q, (1.0 + PERTURB) * dq, beta)
-    res = sim.run(x0, beta, n_steps=1)
+    res = run_commanded(library, sim.options, start_state(x0, beta), n_steps=1)
     speeds = [res.steps[-1].average_speed]
     while len(speeds) < MAX_STEPS:
-        res = sim.run(state=res.final, n_steps=1)
+        res = run_commanded(library, sim.options, res.final, n_steps=1)
         if res.fall is not None:
             raise RuntimeError(f"the closed loop fell while estimating the speed: {res.fall}")
         speeds.append(res.steps[-1].average_speed)
@@ -53,7 +54,8 @@ def simulated_speed(sim, library, beta, tol: float = TOL) -> tuple[float, int]:
 
 def run(ctx) -> list[Row]:
     from rabbit.gait import Gait
-    from rabbit.hybrid import HybridOptions, HybridSimulator
+    from rabbit.sim.low_level import LowLevel
+    from rabbit.sim.options import HybridOptions
 
     lib = ctx.library
     gait = Gait(Gait.load("paper").beta, library=lib, name="paper")
@@ -152,7 +154,7 @@ def run(ctx) -> list[Row]:
         },
     )
 
-    sim = HybridSimulator(M, HybridOptions(record_trajectory=False), library=lib)
+    sim = LowLevel(M, HybridOptions(record_trajectory=False), library=lib)
     sim_repeats = 1 if ctx.quick else 3
     t_F, t_FJ, steps_F = [], [], []
     v_sim, J_fd = None, None

@@ -160,8 +160,7 @@ class NativeFunction:
             self._local.buffers = _Buffers(self)
             return self._local.buffers
 
-    # The calling thread's buffers under the names the hot paths (rabbit.hybrid._FastCall)
-    # and the benchmark's instrumentation use.
+    # The calling thread's buffers under short names (for instrumentation).
     _in = property(lambda self: self.buffers().inputs)
     _out = property(lambda self: self.buffers().outputs)
     _in_block = property(lambda self: self.buffers().in_block)

@@ -1,7 +1,7 @@
-"""Shared helpers of test_flbs.py and test_hybrid.py: a library with the controller, and gaits.
+"""Shared helpers of the low level's tests: a library with the controller, gaits, and a run.
 
 `control_library()` returns the compiled library of the committed generated/ (refusing stale
-code), `reference_beta()` a contact-valid M = 3 gait.
+code), `reference_beta()` a contact-valid M = 3 gait, `walk_from()` a commanded run.
 """
 
 from __future__ import annotations
@@ -12,6 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from rabbit import _library
+from rabbit.sim.commanded import run_commanded, start_state
+from rabbit.sim.low_level import LowLevel
+from rabbit.sim.records import HybridResult
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 GAITS_DIR = REPO_ROOT / "rabbit" / "gaits"
@@ -54,3 +57,9 @@ def gait_file(name: str) -> tuple[int, np.ndarray] | None:
     M = int(data["M"])
     assert beta.shape == (4, M + 1), f"{path}: beta must be 4x{M + 1}"
     return M, beta
+
+
+def walk_from(sim: LowLevel, x0, beta, dbeta=None, **run) -> HybridResult:
+    """A run of sim's low level from x0 in the C core (rabbit.sim.commanded.run_commanded;
+    `run`: n_steps, t_final, hook, tau_dist)."""
+    return run_commanded(sim.library, sim.options, start_state(x0, beta, dbeta), **run)

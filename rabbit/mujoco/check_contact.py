@@ -242,8 +242,8 @@ def stance_check(
     """
     mujoco = require_mujoco()
     from ..gait import load_gait
-    from ..hybrid import post_impact_orbit_state
     from ..model import Model
+    from ..sim.orbit_start import post_impact_orbit_state
 
     rm = Model.load(model)
     if gait is None:

@@ -130,7 +130,7 @@ class Critic:
 
 @dataclass(frozen=True)
 class LowLevel:
-    """FLBS and integrator options (rabbit.hybrid.HybridOptions); gains from paper Table 1.
+    """FLBS and integrator options (rabbit.sim.options.HybridOptions); gains from paper Table 1.
 
     torque_filter: contact-constrained torques (docs/control.md): each tick the applied torque
     is the one closest to the low level's with |u_i| <= the plant's torque_limit, stance normal

@@ -1,5 +1,6 @@
-"""What a hybrid run returns: step records, the trajectory, a fall, the state to continue
-from (`HybridResult`), built from the C core's output (`result_of`)."""
+"""What a commanded run (rabbit.sim.commanded) returns: step records, the trajectory, a
+fall, the state to continue from (`HybridResult`), built from the C core's output
+(`result_of`)."""
 
 from __future__ import annotations
 
@@ -65,7 +66,8 @@ FALL_CAUSES = FALL_NAMES[1:]
 
 
 class Interrupted(KeyboardInterrupt):
-    """Ctrl-C during HybridSimulator.run: `result` is what was computed up to it."""
+    """Ctrl-C during a commanded run (rabbit.sim.commanded): `result` is what was computed
+    up to it."""
 
     def __init__(self, result: HybridResult):
         super().__init__("interrupted")
@@ -109,7 +111,7 @@ class Trajectory:
 
 @dataclass
 class HybridState:
-    """Where a run is: continue with `HybridSimulator.run(state=...)`."""
+    """Where a run is: continue with `run_commanded(..., state)` (rabbit.sim.commanded)."""
 
     t: float
     x: np.ndarray

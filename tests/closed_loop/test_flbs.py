@@ -12,9 +12,11 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import requires_gcc
-from control_support import control_library, reference_beta
+from control_support import control_library, reference_beta, walk_from
 
-from rabbit.hybrid import PAPER_GAINS, HybridOptions, HybridSimulator, post_impact_orbit_state
+from rabbit.sim.low_level import LowLevel
+from rabbit.sim.options import PAPER_GAINS, HybridOptions
+from rabbit.sim.orbit_start import post_impact_orbit_state
 
 pytestmark = requires_gcc
 RNG_SEED = 7
@@ -30,8 +32,8 @@ def beta(lib):
     return reference_beta(lib)
 
 
-def simulator(lib, **options) -> HybridSimulator:
-    return HybridSimulator(3, HybridOptions(**options), library=lib)
+def simulator(lib, **options) -> LowLevel:
+    return LowLevel(3, HybridOptions(**options), library=lib)
 
 
 def sampled_states(lib, beta, n: int, rng):
@@ -157,14 +159,14 @@ def test_off_manifold_start_converges_and_V_decreases(lib, beta, u_start):
     V_L decreases at every sample until it reaches the floor of the RK4 error (h = 0.25 ms:
     ~1e-11 of V_L(0); at h = 1 ms the floor is ~1e-6 and rises to ~1e-3 late in the step).
     Contact is not checked: S_L(0) = 0 asks for ddy ~ -l1 l2 y, which for larger offsets
-    pulls the stance foot off the ground (a fall for the hybrid runtime).
+    pulls the stance foot off the ground (a fall for the C core).
     """
     sim = simulator(lib, substeps=4, normal_force_min=-np.inf)
     q, dq = off_manifold_start(lib, beta, np.array([0.01, -0.008, 0.012, -0.01]))
     x0 = sim.initial_state(q, dq, beta)
     if u_start != "u_io":
         x0[10:] += 20.0
-    res = sim.run(x0, beta, t_final=0.3)
+    res = walk_from(sim, x0, beta, t_final=0.3)
     assert res.fall is None, res.fall
     assert not res.steps, "the test window must stay inside the first step"
     tr = res.trajectory
@@ -192,13 +194,13 @@ def test_moving_beta_is_tracked_only_with_dbeta_terms(lib, beta):
     dq = dq.copy()
     dq[1:] -= vf["dy"]
     x0 = sim.initial_state(q, dq, beta, dbeta)
-    with_terms = sim.run(x0, beta, dbeta, t_final=0.2).trajectory
+    with_terms = walk_from(sim, x0, beta, dbeta, t_final=0.2).trajectory
 
     def frozen(tick, cmd):
         cmd.beta = beta + dbeta * tick.t
         cmd.dbeta = np.zeros_like(beta)
 
-    without = sim.run(x0, beta, t_final=0.2, hook=frozen).trajectory
+    without = walk_from(sim, x0, beta, t_final=0.2, hook=frozen).trajectory
 
     def error(tr):  # y against the true beta(t) at every sample
         return max(np.abs(sim.monitor(x, beta + dbeta * t).y).max() for t, x in zip(tr.t, tr.x))

@@ -18,10 +18,10 @@ from conftest import requires_gcc
 
 from rabbit import walk_config
 from rabbit.gait import load_gait
-from rabbit.hybrid import HybridOptions
 from rabbit.knobs import knob_map
 from rabbit.reachable import reachable_range
 from rabbit.scenario import Critic, Demand, HighLevel, Scenario
+from rabbit.sim.options import HybridOptions
 from rabbit.walk import Core, Walker
 
 pytestmark = requires_gcc

@@ -1,5 +1,6 @@
-"""The hybrid integrator (rabbit.hybrid): orbit speed against F(beta), convergence in dt,
-the impact reset, falls, and the per-tick hook (the impact's root find: test_walk.py).
+"""The low level commanded from Python (rabbit.sim.commanded): orbit speed against F(beta),
+convergence in dt, the impact reset, falls, and the per-tick hook (the impact's root find:
+test_walk.py).
 
 References: the speed map F(beta), step time and step length of the HZD fixed point
 (rabbit_gait_m<M>_hzd, a Chebyshev quadrature independent of the time integration), and
@@ -11,15 +12,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import requires_gcc
-from control_support import control_library, gait_file, reference_beta
+from control_support import control_library, gait_file, reference_beta, walk_from
 
-from rabbit.hybrid import (
-    FallError,
-    FLBSGains,
-    HybridOptions,
-    HybridSimulator,
-    post_impact_orbit_state,
-)
+from rabbit.sim.low_level import LowLevel
+from rabbit.sim.options import FLBSGains, HybridOptions
+from rabbit.sim.orbit_start import post_impact_orbit_state
+from rabbit.sim.records import FallError
 
 pytestmark = requires_gcc
 
@@ -35,9 +33,9 @@ def beta(lib):
 
 
 def on_orbit(lib, beta, M=3, n_steps=3, **options):
-    sim = HybridSimulator(M, HybridOptions(**options), library=lib)
+    sim = LowLevel(M, HybridOptions(**options), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
-    return sim, sim.run(sim.initial_state(q, dq, beta), beta, n_steps=n_steps)
+    return sim, walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=n_steps)
 
 
 def test_reference_gait_is_contact_valid(lib, beta):
@@ -109,9 +107,9 @@ def test_samples_on_the_control_grid(lib, beta):
 @pytest.mark.parametrize("reinit", [True, False])
 def test_impact_reset_relabels_and_reinitializes_u(lib, beta, reinit):
     """After the impact x+ = (R Delta(q-, dq-), u+): u+ = u_io (S_L = 0) by default, else u-."""
-    sim = HybridSimulator(3, HybridOptions(reinit_u_at_impact=reinit), library=lib)
+    sim = LowLevel(3, HybridOptions(reinit_u_at_impact=reinit), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
-    res = sim.run(sim.initial_state(q, dq, beta), beta, n_steps=1)
+    res = walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=1)
     x_plus = res.final.x
     x_minus_u = res.trajectory.u[-2]  # a tick before the impact
     q_p, dq_p = x_plus[:5], x_plus[5:10]
@@ -128,51 +126,51 @@ def test_impact_reset_relabels_and_reinitializes_u(lib, beta, reinit):
 
 
 def test_fall_under_a_huge_disturbance_is_reported(lib, beta):
-    sim = HybridSimulator(3, HybridOptions(), library=lib)
+    sim = LowLevel(3, HybridOptions(), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
     x0 = sim.initial_state(q, dq, beta)
-    res = sim.run(x0, beta, n_steps=5, tau_dist=np.full(4, 50.0))
+    res = walk_from(sim, x0, beta, n_steps=5, tau_dist=np.full(4, 50.0))
     fall = res.fall
     assert fall is not None
     assert fall.cause == "theta_dot_reversed", fall  # +50 N m on every joint: it falls back
     assert fall.step == 0 and 0.0 < fall.time < 0.5
     assert "fall at t =" in str(fall) and fall.cause in str(fall)
     assert res.trajectory.t[-1] == pytest.approx(fall.time)
-    strict = HybridSimulator(3, HybridOptions(raise_on_fall=True), library=lib)
+    strict = LowLevel(3, HybridOptions(raise_on_fall=True), library=lib)
     with pytest.raises(FallError, match=fall.cause) as info:
-        strict.run(x0, beta, n_steps=5, tau_dist=np.full(4, 50.0))
+        walk_from(strict, x0, beta, n_steps=5, tau_dist=np.full(4, 50.0))
     assert info.value.fall == fall
 
 
 def test_fall_with_absurd_gains_or_too_slow_a_start(lib, beta):
     q, dq = post_impact_orbit_state(lib, beta)
     absurd = FLBSGains(lambda3=(-200.0,) * 4)  # dS/dt = +200 S: the sliding surface repels
-    sim = HybridSimulator(3, HybridOptions(gains=absurd), library=lib)
+    sim = LowLevel(3, HybridOptions(gains=absurd), library=lib)
     x0 = sim.initial_state(q, dq, beta)
     x0[10:] += 1.0
-    res = sim.run(x0, beta, n_steps=3)
+    res = walk_from(sim, x0, beta, n_steps=3)
     assert res.fall is not None and res.fall.cause == "theta_dot_reversed", res.fall  # thrown back
     assert res.fall.step == 0 and not res.steps
-    slow = HybridSimulator(3, HybridOptions(), library=lib)
-    res = slow.run(slow.initial_state(q, 0.3 * dq, beta), beta, n_steps=3)
+    slow = LowLevel(3, HybridOptions(), library=lib)
+    res = walk_from(slow, slow.initial_state(q, 0.3 * dq, beta), beta, n_steps=3)
     assert res.fall is not None and res.fall.cause == "theta_dot_reversed", res.fall
     assert res.fall.step == 0
 
 
 def test_swing_foot_below_the_ground_is_a_scuff(lib, beta):
-    sim = HybridSimulator(3, HybridOptions(), library=lib)
+    sim = LowLevel(3, HybridOptions(), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
     q = q.copy()
     q[4] -= 0.15  # swing tibia: the foot, behind the stance foot, 19 mm into the ground
-    res = sim.run(sim.initial_state(q, dq, beta), beta, n_steps=1)
+    res = walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=1)
     assert res.fall is not None and res.fall.cause == "scuff", res.fall
     assert "below the ground" in res.fall.detail
 
 
 def test_no_impact_within_the_time_limit(lib, beta):
-    sim = HybridSimulator(3, HybridOptions(max_step_time=0.3), library=lib)
+    sim = LowLevel(3, HybridOptions(max_step_time=0.3), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
-    res = sim.run(sim.initial_state(q, dq, beta), beta, n_steps=2)
+    res = walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=2)
     assert res.fall is not None and res.fall.cause == "no_impact"
     assert res.fall.time == pytest.approx(0.3, abs=1.5e-3)
 
@@ -190,9 +188,9 @@ def test_hook_runs_every_tick_and_can_disturb(lib, beta):
         on = tick.t - tick.t_step_start < 0.2 * step_time
         cmd.tau_dist = np.full(4, 20.0 if on else 0.0)
 
-    sim = HybridSimulator(3, HybridOptions(), library=lib)
+    sim = LowLevel(3, HybridOptions(), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
-    res = sim.run(sim.initial_state(q, dq, beta), beta, n_steps=4, hook=hook)
+    res = walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=4, hook=hook)
     assert res.fall is None, res.fall
     assert len(seen) == res.n_ticks
     assert sum(impact for *_, impact in seen) == 3  # the 4th impact ends the run
@@ -213,9 +211,9 @@ def test_paper_gait_survives_the_paper_disturbance(lib):
         on = tick.t - tick.t_step_start < 0.2 * step_time
         cmd.tau_dist = np.full(4, 100.0 if on else 0.0)
 
-    sim = HybridSimulator(M, HybridOptions(), library=lib)
+    sim = LowLevel(M, HybridOptions(), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
-    res = sim.run(sim.initial_state(q, dq, beta), beta, n_steps=10, hook=hook)
+    res = walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=10, hook=hook)
     assert res.fall is None, res.fall
     nominal = float(lib[f"rabbit_gait_m{M}_speed"](beta)[0][0])
     assert np.all(np.abs(res.average_speeds() / nominal - 1) < 0.05)

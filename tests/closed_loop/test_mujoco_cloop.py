@@ -24,7 +24,6 @@ mujoco = pytest.importorskip("mujoco")
 
 from rabbit import walk_config  # noqa: E402
 from rabbit.gait import load_gait  # noqa: E402
-from rabbit.hybrid import HybridOptions  # noqa: E402
 from rabbit.knobs import knob_map  # noqa: E402
 from rabbit.mujoco import native  # noqa: E402
 from rabbit.mujoco.limits import MAX_UNLOADED  # noqa: E402
@@ -32,6 +31,7 @@ from rabbit.mujoco.plant import run_mujoco  # noqa: E402
 from rabbit.mujoco.plant_output import mujoco_notes  # noqa: E402
 from rabbit.reachable import reachable_range  # noqa: E402
 from rabbit.scenario import Demand, Scenario, load_scenario  # noqa: E402
+from rabbit.sim.options import HybridOptions  # noqa: E402
 from rabbit.study import closed_loop  # noqa: E402
 from rabbit.study.push import PushParams, scenario  # noqa: E402
 from rabbit.walk import Core, Walker  # noqa: E402

@@ -13,11 +13,13 @@ import re
 import numpy as np
 import pytest
 from conftest import requires_gcc
-from control_support import control_library, reference_beta
+from control_support import control_library, reference_beta, walk_from
 
-from rabbit.hybrid import HybridOptions, HybridSimulator, post_impact_orbit_state
 from rabbit.results import RunResults, format_summary, summarize
 from rabbit.scenario import Plant, Scenario, ScenarioError, load_scenario
+from rabbit.sim.low_level import LowLevel
+from rabbit.sim.options import HybridOptions
+from rabbit.sim.orbit_start import post_impact_orbit_state
 
 # ---------------------------------------------------------------------- (a) [plant] table
 
@@ -189,9 +191,9 @@ def orbit(lib, beta):
 
 
 def walk(lib, beta, n_steps=3, hook=None, **options):
-    sim = HybridSimulator(3, HybridOptions(**options), library=lib)
+    sim = LowLevel(3, HybridOptions(**options), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
-    return sim, sim.run(sim.initial_state(q, dq, beta), beta, n_steps=n_steps, hook=hook)
+    return sim, walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=n_steps, hook=hook)
 
 
 @pytest.fixture(scope="module")
@@ -313,7 +315,7 @@ def test_torque_limit_clips_the_plant_torque(lib, beta, orbit, unchecked):
     x = res.trajectory.x[np.argmax(np.abs(res.trajectory.u).max(axis=1))].copy()
     x[10:14] *= 1.5 * limit / np.abs(x[10:14]).max()
     assert np.abs(x[10:14]).max() > limit
-    free = HybridSimulator(3, HybridOptions(), library=lib)
+    free = LowLevel(3, HybridOptions(), library=lib)
     x_clip = np.concatenate([x[:10], sim.applied_torque(x[10:14])])
     np.testing.assert_allclose(np.abs(x_clip[10:14]).max(), limit)
     dx_lim = sim.vector_field(x, beta)["dx"]

@@ -14,10 +14,12 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import kinetic_energy, link_masses, link_states, requires_gcc
-from control_support import control_library, reference_beta
+from control_support import control_library, reference_beta, walk_from
 
-from rabbit.hybrid import HybridOptions, HybridSimulator, post_impact_orbit_state
 from rabbit.scenario import ScenarioError, load_scenario
+from rabbit.sim.low_level import LowLevel
+from rabbit.sim.options import HybridOptions
+from rabbit.sim.orbit_start import post_impact_orbit_state
 from rabbit.simulate import simulate
 
 
@@ -41,9 +43,9 @@ def orbit(lib, beta):
 
 
 def walk(lib, beta, n_steps=3, **options):
-    sim = HybridSimulator(3, HybridOptions(**options), library=lib)
+    sim = LowLevel(3, HybridOptions(**options), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
-    return sim.run(sim.initial_state(q, dq, beta), beta, n_steps=n_steps)
+    return walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=n_steps)
 
 
 @requires_gcc

@@ -9,14 +9,16 @@ import threading
 import numpy as np
 import pytest
 from conftest import requires_gcc
-from control_support import control_library, reference_beta
+from control_support import control_library, reference_beta, walk_from
 
 from rabbit import walk_config
 from rabbit.gait import load_gait
-from rabbit.hybrid import HybridOptions, HybridSimulator, post_impact_orbit_state
 from rabbit.knobs import knob_map
 from rabbit.reachable import reachable_range
 from rabbit.scenario import Demand, Scenario, load_scenario
+from rabbit.sim.low_level import LowLevel
+from rabbit.sim.options import HybridOptions
+from rabbit.sim.orbit_start import post_impact_orbit_state
 from rabbit.simulate import simulate
 from rabbit.walk import Config, Core, ScenarioDriver, Walker, WalkError
 
@@ -207,9 +209,9 @@ def test_exported_configuration_reads_back_exactly(core, family, tmp_path):
 
 
 def _on_orbit(lib, beta, n_steps=1, **options):
-    sim = HybridSimulator(3, HybridOptions(**options), library=lib)
+    sim = LowLevel(3, HybridOptions(**options), library=lib)
     q, dq = post_impact_orbit_state(lib, beta)
-    return sim, sim.run(sim.initial_state(q, dq, beta), beta, n_steps=n_steps)
+    return sim, walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=n_steps)
 
 
 def test_walker_locates_the_impact_in_a_tick_to_1e_9(tmp_path_factory):

@@ -25,7 +25,7 @@ from conftest import GENERATED_DIR, REPO_ROOT, requires_gcc
 
 from rabbit import walk_config
 from rabbit._library import load_library
-from rabbit.hybrid import PAPER_GAINS, HybridOptions
+from rabbit.sim.options import PAPER_GAINS, HybridOptions
 from rabbit.simulate import simulate
 from rabbit.walk import Config, Core, Walker
 

@@ -110,7 +110,7 @@ def test_motor_signs_match_input_matrix():
 def test_pre_impact_state_is_on_the_orbit():
     """The rigid impact of the pre-impact state used below lands on the orbit's post-impact
     state (so the MuJoCo drop starts where a walking robot would strike)."""
-    from rabbit.hybrid import post_impact_orbit_state
+    from rabbit.sim.orbit_start import post_impact_orbit_state
 
     rm = Model.load("rabbit")
     for make in GAITS.values():

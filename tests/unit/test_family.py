@@ -10,10 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import requires_gcc
+from control_support import walk_from
 
 from rabbit.gait import GAITS_DIR, Gait, UnknownGaitError, load_gait
 from rabbit.gait.family import GaitFamily
-from rabbit.hybrid import HybridOptions, HybridSimulator, post_impact_orbit_state
+from rabbit.sim.low_level import LowLevel
+from rabbit.sim.options import HybridOptions
+from rabbit.sim.orbit_start import post_impact_orbit_state
 
 pytestmark = requires_gcc
 
@@ -78,9 +81,9 @@ def test_speed_map_against_closed_loop_walking(family, pace):
     """On the orbit of the family gait at `pace`, the walked speed equals F(k)."""
     beta, _ = family.beta([pace, 0.0, 0.0])
     F = family.point([pace, 0.0, 0.0]).speed
-    sim = HybridSimulator(family.M, HybridOptions(record_trajectory=False), library=family.library)
+    sim = LowLevel(family.M, HybridOptions(record_trajectory=False), library=family.library)
     q, dq = post_impact_orbit_state(family.library, beta)
-    res = sim.run(sim.initial_state(q, dq, beta), beta, n_steps=4)
+    res = walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=4)
     assert res.fall is None
     np.testing.assert_allclose(res.average_speeds(), F, rtol=2e-5)
 
