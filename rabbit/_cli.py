@@ -221,3 +221,20 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(EXIT_INPUT, f"error: {self.prog}: {message}; see {self.prog} --help\n")
+
+
+def check_animation_steps(steps: tuple[int, int] | None, n_steps: int) -> None:
+    """--animate-steps FIRST LAST against a run of n_steps steps (before simulating)."""
+    if steps is None:
+        return
+    first, last = steps
+    if first > last:
+        raise InputError(
+            f"--animate-steps {first} {last}: FIRST is after LAST; give FIRST <= LAST, "
+            f"e.g. --animate-steps {last} {first}"
+        )
+    if first < 0 or last > n_steps - 1:
+        raise InputError(
+            f"--animate-steps {first} {last}: outside the run's steps 0..{n_steps - 1}; "
+            f"choose steps in 0..{n_steps - 1} (or change --steps)"
+        )

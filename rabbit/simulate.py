@@ -20,10 +20,11 @@ import argparse
 import numbers
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from . import _signals, run_record, walk_config
-from ._cli import InputError, Parser, one_line, out_dir, refuse_inside
+from ._cli import InputError, Parser, check_animation_steps, one_line, out_dir, refuse_inside
 from ._cli import run as run_cli
 from ._library import load_library
 from .gait import Gait, load_gait
@@ -40,14 +41,7 @@ from .results import (
     write_all,  # noqa: F401 (public through rabbit.simulate)
     write_json,
 )
-from .scenario import (
-    Scenario,
-    ScenarioError,
-    load_scenario,
-    run_notes,
-    run_warnings,
-    with_engine,
-)
+from .scenario import Scenario, ScenarioError, load_scenario, run_notes, run_warnings, with_engine
 from .sim import budget
 from .sim.progress import RunWatch
 from .walk import HL_EXTERNAL, Core, Hook, Walker
@@ -57,23 +51,6 @@ START_GAP = 0.05
 
 LONG_RUN = 500
 """Runs of more steps than this say their expected length at the start."""
-
-
-def check_animation_steps(steps: tuple[int, int] | None, n_steps: int) -> None:
-    """--animate-steps FIRST LAST against a run of n_steps steps (before simulating)."""
-    if steps is None:
-        return
-    first, last = steps
-    if first > last:
-        raise InputError(
-            f"--animate-steps {first} {last}: FIRST is after LAST; give FIRST <= LAST, "
-            f"e.g. --animate-steps {last} {first}"
-        )
-    if first < 0 or last > n_steps - 1:
-        raise InputError(
-            f"--animate-steps {first} {last}: outside the run's steps 0..{n_steps - 1}; "
-            f"choose steps in 0..{n_steps - 1} (or change --steps)"
-        )
 
 
 def simulate(
@@ -116,17 +93,8 @@ def simulate(
     Warnings (unreachable demand, a disturbance cut off by `steps`) go to stderr also with
     progress=False.
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    if plant is not None:
-        sc = with_engine(sc, plant)
-    if sc.plant.engine == "mujoco" and high_level is not None:
-        raise InputError("a research hook (high_level) needs the rigid plant engine")
-    n_steps = steps if steps is not None else sc.steps
-    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral):
-        raise InputError(f"--steps must be an integer, got {n_steps!r}")
-    n_steps = int(n_steps)
-    if n_steps < 1:
-        raise ScenarioError(f"--steps must be >= 1, got {n_steps}; give a positive number")
+    sc = _scenario(scenario, plant, high_level)
+    n_steps = _checked_steps(steps if steps is not None else sc.steps)
     budget.check_steps(n_steps)
     memory_budget = budget.max_memory(max_memory)
     if out is not None:
@@ -134,21 +102,83 @@ def simulate(
         refuse_inside(export_c, out, "--export-c")
     if figures and animation:
         check_animation_steps(animation_steps, n_steps)
-    g = load_gait(gait or sc.gait, model=model or sc.model)
-    knobs = scenario_knobs(
-        g, sc.high_level, sc.knobs, prefix=f"scenario {sc.name}: ", family_hint="--gait family"
-    )
+    say, warn = _reporters(progress)
+    g, knobs = _gait_and_knobs(sc, gait, model)
+    notes = _scenario_notes(sc, n_steps, warn)
+    walker, reachable = _walker(sc, g, knobs, n_steps, high_level, export_c, say)
+    notes += _start_notes(sc, g, knobs, walker, n_steps, memory_budget, out)
+    provenance = run_record.provenance(sc, g, gait or sc.gait, command)
+    tty = sys.stderr.isatty()
+    watch = RunWatch(sc, reachable, n_steps, progress, tty, warn)
+    run, wall = _walk(sc, g, walker, n_steps, high_level, mujoco_timestep, watch, notes)
+    provenance["c_core"] = {"ticks": walker.state()["ticks"], "calls": walker.calls()}
+    if sc.plant.engine == "mujoco":
+        from .mujoco.plant_output import mujoco_provenance
+
+        provenance["mujoco"] = mujoco_provenance(run)
+    if progress and tty:
+        print(file=sys.stderr)
+    res = run_record.results(sc, g, knobs, run, reachable, wall, notes)
+    _report_end(run, out, n_steps, res, provenance)
+    if out is None:
+        summary = summarize(res)
+        summary.update(provenance)
+        return summary
+    return _write(res, out, provenance, say, figures, animation, animation_steps)
+
+
+def _scenario(scenario: str | Path | Scenario, plant: str | None, high_level) -> Scenario:
+    """The scenario, on the plant engine `plant` when given (a hook needs the rigid one)."""
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if plant is not None:
+        sc = with_engine(sc, plant)
+    if sc.plant.engine == "mujoco" and high_level is not None:
+        raise InputError("a research hook (high_level) needs the rigid plant engine")
+    return sc
+
+
+def _checked_steps(n_steps) -> int:
+    """The number of steps to walk: an integer >= 1."""
+    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral):
+        raise InputError(f"--steps must be an integer, got {n_steps!r}")
+    n_steps = int(n_steps)
+    if n_steps < 1:
+        raise ScenarioError(f"--steps must be >= 1, got {n_steps}; give a positive number")
+    return n_steps
+
+
+def _reporters(progress: bool) -> tuple[Callable[[str], None], Callable[[str], None]]:
+    """(say, warn): progress lines (only with progress) and warnings (always), on stderr."""
     say = (lambda m: print(m, file=sys.stderr, flush=True)) if progress else (lambda m: None)
-    notes: list[str] = []
 
     def warn(m: str) -> None:
         lead = "\n" if m.startswith("\n") and progress and sys.stderr.isatty() else ""
         print(f"{lead}rabbit: warning: {m.strip()}", file=sys.stderr, flush=True)
 
+    return say, warn
+
+
+def _gait_and_knobs(sc: Scenario, gait: str | None, model) -> tuple:
+    """The gait (or gait family) of the run and its knob map."""
+    g = load_gait(gait or sc.gait, model=model or sc.model)
+    knobs = scenario_knobs(
+        g, sc.high_level, sc.knobs, prefix=f"scenario {sc.name}: ", family_hint="--gait family"
+    )
+    return g, knobs
+
+
+def _scenario_notes(sc: Scenario, n_steps: int, warn) -> list[str]:
+    """The run's first notes: the scenario's warnings (also printed) and notes."""
+    notes: list[str] = []
     for w in run_warnings(sc, n_steps):
         warn(w)
         notes.append(w)
-    notes += run_notes(sc, n_steps)
+    return notes + run_notes(sc, n_steps)
+
+
+def _walker(sc: Scenario, g, knobs, n_steps, high_level, export_c, say) -> tuple[Walker, dict]:
+    """The run's C core (configuration, also exported with export_c, and plant model) and
+    the reachable speeds."""
     options = walk_config.hybrid_options(sc)
     core = Core.of(g.library)
     reachable = reachable_range(knobs, sc.knobs, sc.high_level)
@@ -162,7 +192,7 @@ def simulate(
         cfg["high_level"] = HL_EXTERNAL
         cfg["beta_nom"] = knobs.beta(knobs.start())
     if export_c is not None:
-        _export(cfg, sc, g, n_steps, export_c)
+        walk_config.write_export(cfg, sc, g, n_steps, export_c)
     walker = Walker(g.library, cfg)
     if sc.plant.model:
         plant_library = load_library(sc.plant.model)
@@ -171,6 +201,13 @@ def simulate(
             f"({plant_library.params.source}); the controller keeps '{g.library.params.name}'"
         )
         walker.set_plant(plant_library)
+    return walker, reachable
+
+
+def _start_notes(sc, g, knobs, walker, n_steps, memory_budget, out) -> list[str]:
+    """The memory budget checked for the run (rabbit.sim.budget), a note when the demand
+    starts away from the start gait's speed, and the expected length of a long run."""
+    notes = []
     start_gait = Gait(knobs.beta(knobs.start()), library=g.library).hzd()
     estimate = budget.check_run(n_steps, start_gait["step_time"], sc.low_level.dt, memory_budget)
     v_start, v_demand = float(walker.knobs(knobs.start())[1]), float(sc.demand.value(0.0))
@@ -189,14 +226,17 @@ def simulate(
             file=sys.stderr,
             flush=True,
         )
-    provenance = run_record.provenance(sc, g, gait or sc.gait, command)
-    tty = sys.stderr.isatty()
-    watch = RunWatch(sc, reachable, n_steps, progress, tty, warn)
+    return notes
+
+
+def _walk(sc: Scenario, g, walker, n_steps, high_level, mujoco_timestep, watch, notes):
+    """Walk n_steps on the scenario's plant engine: (the run's output, its wall time [s]);
+    the MuJoCo engine's notes go to `notes`."""
     start = time.perf_counter()
     if sc.plant.engine == "mujoco":
         from .mujoco.mjcf import TIMESTEP
         from .mujoco.plant import run_mujoco
-        from .mujoco.plant_output import mujoco_notes, mujoco_provenance
+        from .mujoco.plant_output import mujoco_notes
 
         run = run_mujoco(
             walker,
@@ -212,18 +252,18 @@ def simulate(
         notes += mujoco_notes(run)
     else:
         run = walker.run(n_steps, hook=high_level, on_step=watch)
-    wall = time.perf_counter() - start
-    provenance["c_core"] = {"ticks": walker.state()["ticks"], "calls": walker.calls()}
-    if sc.plant.engine == "mujoco":
-        provenance["mujoco"] = mujoco_provenance(run)
-    if progress and tty:
-        print(file=sys.stderr)
-    res = run_record.results(sc, g, knobs, run, reachable, wall, notes)
+    return run, time.perf_counter() - start
+
+
+def _report_end(run, out: Path | None, n_steps: int, res: RunResults, provenance: dict) -> None:
+    """An interrupted run: its partial results written (with out) and KeyboardInterrupt
+    raised; a fall: one line on stderr."""
     if run.interrupted:
         if out is None:
             raise KeyboardInterrupt
         reason = f"{_signals.reason()} after {len(run.steps)} of {n_steps} steps"
-        dst = _write_partial(res, out, {**provenance, "partial": reason})
+        tmp, _ = staged_files(res, out, {**provenance, "partial": reason})
+        dst = commit_partial(tmp, out)
         print(
             f"rabbit: {_signals.reason().split(' (')[0]} after {len(run.steps)} of {n_steps} "
             f"steps: partial results in {dst}/ ({out} is left as it was)",
@@ -240,14 +280,15 @@ def simulate(
             f"({f.detail}); results up to the fall are written",
             file=sys.stderr,
         )
-    if out is None:
-        summary = summarize(res)
-        summary.update(provenance)
-        return summary
+
+
+def _write(res: RunResults, out: Path, provenance, say, figures, animation, steps) -> dict:
+    """The run's files and figures staged beside `out`, then renamed to it; the summary.
+    Failed figures: the data go to out.partial/ and the error is re-raised."""
     tmp, summary = staged_files(res, out, provenance)
     try:
         if figures:
-            _figures(tmp, say, animation, animation_steps)
+            _figures(tmp, say, animation, steps)
     except BaseException as exc:
         why = _signals.reason() if isinstance(exc, KeyboardInterrupt) else one_line(exc)
         summary["partial"] = f"the figures failed: {why}"
@@ -260,31 +301,6 @@ def simulate(
         raise
     commit(tmp, out)
     return summary
-
-
-def _write_partial(res: RunResults, out: Path, extra: dict) -> Path:
-    tmp, _ = staged_files(res, out, extra)
-    return commit_partial(tmp, out)
-
-
-def _export(cfg, sc: Scenario, g, n_steps: int, path) -> None:
-    """The run's configuration for examples/walker.c (rabbit.walk_config.export_text, sealed
-    with its end line by walk_config.seal), whose library must be built from the model's
-    generated C (named in the header)."""
-    p = g.library.params
-    text = walk_config.export_text(
-        cfg,
-        [
-            f"rabbit C-core run: scenario {sc.name}, gait {g.name} (M = {g.M}), {n_steps} steps",
-            "written by `python -m rabbit.simulate --export-c`; run it with examples/walker.c",
-            f"model '{p.name}' ({p.source}); build examples/walker.c on its generated C: "
-            f"make -C examples RABBIT={g.library.generated_dir}",
-        ],
-    )
-    try:
-        Path(path).write_text(walk_config.seal(f"steps {n_steps}\n" + text))
-    except OSError as exc:
-        raise InputError(f"--export-c {path}: cannot write ({exc.strerror})") from None
 
 
 def _figures(out: Path, say, animation: bool, steps: tuple[int, int] | None = None) -> None:

@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import math
 import zlib
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._cli import InputError
 from .gait import Limits
 from .knobs import FamilyKnobs, KnobMap
 from .results import REACH_TOL
@@ -231,3 +233,23 @@ def _exact(v: int | float) -> str:
     if math.isnan(v):
         return "nan"
     return repr(v)
+
+
+def write_export(cfg: Config, sc: Scenario, g, n_steps: int, path) -> None:
+    """Write the run's configuration for examples/walker.c (`export_text`, sealed with its
+    end line by `seal`; --export-c), whose library must be built from the model's generated
+    C (named in the header)."""
+    p = g.library.params
+    text = export_text(
+        cfg,
+        [
+            f"rabbit C-core run: scenario {sc.name}, gait {g.name} (M = {g.M}), {n_steps} steps",
+            "written by `python -m rabbit.simulate --export-c`; run it with examples/walker.c",
+            f"model '{p.name}' ({p.source}); build examples/walker.c on its generated C: "
+            f"make -C examples RABBIT={g.library.generated_dir}",
+        ],
+    )
+    try:
+        Path(path).write_text(seal(f"steps {n_steps}\n" + text))
+    except OSError as exc:
+        raise InputError(f"--export-c {path}: cannot write ({exc.strerror})") from None
