@@ -5,8 +5,9 @@
 * `check`: mass matrix, gravity, forward dynamics and energy of the welded model;
 * `check_contact`: the touchdown and single support on MuJoCo's contact vs the rigid model;
 * `plant`: `run_mujoco`, the C core's controller walking the MuJoCo model
-  (`plant_output`: its result, notes and provenance; `limits`: the contact judges'
-  thresholds); `cloop` and `native`: the same loop in C against MuJoCo's C library.
+  (`python_loop`: the reference loop in Python; `plant_output`: its result, notes and
+  provenance; `limits`: the contact judges' thresholds); `cloop` and `native`: the same
+  loop in C against MuJoCo's C library.
 
 The `mujoco` package is optional and imported on first use: importing this package or any
 of its modules does not import it.

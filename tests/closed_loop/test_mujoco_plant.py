@@ -28,7 +28,8 @@ mujoco = pytest.importorskip("mujoco")
 from rabbit import walk_config  # noqa: E402
 from rabbit.gait import load_gait  # noqa: E402
 from rabbit.knobs import knob_map  # noqa: E402
-from rabbit.mujoco.plant import MAX_UNLOADED, SLIP_SPEED, run_mujoco  # noqa: E402
+from rabbit.mujoco.limits import MAX_UNLOADED  # noqa: E402
+from rabbit.mujoco.plant import SLIP_SPEED, run_mujoco  # noqa: E402
 from rabbit.mujoco.plant_output import MujocoOutput  # noqa: E402
 from rabbit.reachable import reachable_range  # noqa: E402
 from rabbit.scenario import Demand, Plant, Scenario, ScenarioError, load_scenario  # noqa: E402
