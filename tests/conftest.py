@@ -98,12 +98,8 @@ requires_gcc = pytest.mark.skipif(not has_c_compiler(), reason="gcc is not insta
 
 @pytest.fixture(scope="session")
 def _uniform_model_future():
-    """Start generating and compiling the uniform-link model in the background.
-
-    Building a model is dominated by the C compiler (a subprocess), so the two models the
-    suite needs build side by side; the library cache is keyed per model, and each build
-    writes its own cache directory.
-    """
+    """Start generating and compiling the uniform-link model in the background (the library
+    cache is keyed per model, and each build writes its own cache directory)."""
     with ThreadPoolExecutor(max_workers=1) as pool:
         future = pool.submit(rabbit.Model.load, "rabbit-uniform")
         _BACKGROUND.append(future)
@@ -111,7 +107,7 @@ def _uniform_model_future():
 
 
 @pytest.fixture(scope="session")
-def model(_uniform_model_future):
+def model():
     """RABBIT as built, compiled C when a compiler exists."""
     return rabbit.Model.load("rabbit")
 
@@ -128,9 +124,11 @@ def casadi_model():
     return rabbit.Model.load("rabbit", backend="casadi")
 
 
-@pytest.fixture(params=["rabbit", "rabbit-uniform"])
-def any_model(request, model, uniform_model):
-    return {"rabbit": model, "rabbit-uniform": uniform_model}[request.param]
+@pytest.fixture
+def any_model(model):
+    """The model of a test that holds for every model: RABBIT (tests/unit);
+    tests/toolchain/test_uniform_model.py runs the same tests on the uniform-link model."""
+    return model
 
 
 # ---------------------------------------------------------------- random states

@@ -307,10 +307,9 @@ def _integrate(model, q0, dq0, u, tau, t_end=0.5):
     return sol
 
 
-@pytest.mark.parametrize("name", ["rabbit", "rabbit-uniform"])
-def test_energy_conserved_without_input(name, model, uniform_model):
+def test_energy_conserved_without_input(any_model):
     """u = 0: T + V is constant along a 0.5 s single-support motion (to 1e-8 relative)."""
-    m = {"rabbit": model, "rabbit-uniform": uniform_model}[name]
+    m = any_model
     q0 = np.array([1.8, 2.0, 1.55, 1.3, 1.1])
     dq0 = np.array([0.9, -0.4, 0.3, 1.2, -0.7])
     sol = _integrate(m, q0, dq0, np.zeros(4), np.zeros(4))
@@ -318,7 +317,7 @@ def test_energy_conserved_without_input(name, model, uniform_model):
     T = np.array([m.energy(x[:5], x[5:])[0] for x in sol.y.T])
     assert T.max() - T.min() > 10.0, "the motion must exchange energy for the test to mean much"
     drift = np.max(np.abs(E - E[0])) / abs(E[0])
-    assert drift < 1e-8, f"{name}: relative energy drift {drift:.2e}"
+    assert drift < 1e-8, f"{m.params.name}: relative energy drift {drift:.2e}"
 
 
 def test_work_of_constant_torques_equals_energy_change(model):

@@ -238,13 +238,6 @@ def test_edited_copy_of_a_builtin_model_is_not_taken_for_it(tmp_path):
     assert _library._uses_default_generated_dir(changed, builtin)
 
 
-def test_uniform_model_is_generated_into_the_cache(uniform_model, isolated_environment):
-    gen = uniform_model.library.generated_dir
-    assert isolated_environment in gen.parents
-    assert json.loads((gen / "manifest.json").read_text())["model"]["name"] == "rabbit-uniform"
-    assert json.loads((GENERATED_DIR / "manifest.json").read_text())["model"]["name"] == "rabbit"
-
-
 def test_clear_cache_forgets_loaded_libraries(fresh_library_cache):
     first = rabbit.Model.load("rabbit").library
     assert rabbit.Model.load("rabbit").library is first
