@@ -236,16 +236,28 @@ typedef struct {
                                 * (x_f [m], dx_f [m/s]; 0 while stuck) */
 } rabbit_walk_sample;
 
-/* One single-support phase, closed at its impact. */
+/* One single-support phase, closed at its impact. The peaks and minima are taken over the
+ * control-rate samples of the step and the states just after and before its impacts. */
 typedef struct {
   double index, t_start, t_impact;
   double step_length;          /* swing-foot x at impact [m] */
-  double step_time, average_speed; /* [s], [m/s] */
-  double peak_abs_u, peak_abs_u_cmd; /* the applied torque and the commanded one [N m] */
-  double min_normal_force, max_friction_ratio, min_foot_y;
-  double impulse[2], impulse_friction_ratio, liftoff_vy;
-  double complete;             /* 1: the step began at an impact */
-  double slip_ticks, impact_slip;
+  double step_time, average_speed; /* [s], [m/s]: step_length (+ slide_net) / step_time */
+  double peak_abs_u;           /* the torque the plant applied: u clipped to +-torque_limit,
+                                * or the torque filter's output [N m] */
+  double peak_abs_u_cmd;       /* the low level's u before the limit and the filter [N m] */
+  double min_normal_force;     /* [N] */
+  double max_friction_ratio;   /* |F_x / F_y| */
+  double min_foot_y;           /* lowest swing-foot height [m]: ~0 from the end points,
+                                * < 0 where the foot went into the ground */
+  double impulse[2];           /* (x, y) on the new stance foot [N s] */
+  double impulse_friction_ratio;
+  double liftoff_vy;           /* old stance foot after the impact [m/s]; >= 0 to lift off */
+  double complete;             /* 1: the step began at an impact (or a start declared one) */
+  double slip_ticks;           /* samples whose stance reaction left the friction cone (0
+                                * unchecked; STRICT ends the run at the first one: 0);
+                                * with contact SLIP those where the foot slid or jammed */
+  double impact_slip;          /* 1: the impulse ending the step left the cone (P_y <= 0 or
+                                * |P_x| / P_y > mu); under STRICT the run's last record */
   double filter_ticks;         /* ticks where a contact constraint of the filter acted */
   double slide, slide_net;     /* the stance foot's slide in the step: path length int |dx_f| dt
                                 * and net displacement x_f [m] (contact SLIP; else 0) */

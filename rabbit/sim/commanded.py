@@ -26,7 +26,7 @@ at the states just before and after each impact, a stance reaction with F_y > 0 
 |F_x| / F_y > mu leaves the friction cone; so does an impact impulse with P_y <= 0 or
 |P_x| / P_y > mu. With contact = "strict" the first violation ends the run as a Fall with
 cause "slip" (steps and samples up to it are kept); with contact = "report" the run goes on
-and StepRecord.slip_ticks / impact_slip count the violations.
+and the step records' slip_ticks / impact_slip count the violations.
 """
 
 from __future__ import annotations

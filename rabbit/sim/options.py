@@ -62,13 +62,13 @@ class HybridOptions:
     theta_dot_min [rad/s], normal_force_min [N],
     max_step_time [s], scuff_depth [m] (swing foot below the ground behind the stance foot;
     1 cm: the paper's +100 N m disturbance pushes the foot that just lifted off 1.6 mm into
-    the ground on the paper gait, a scrape rather than a fall; see StepRecord.min_foot_y);
+    the ground on the paper gait, a scrape rather than a fall; see the step records' min_foot_y);
     record_trajectory: keep the samples at the control rate;
     friction: Coulomb coefficient mu of the ground (None: the friction cone is not checked);
     contact: "slip" (the stance foot slides under Coulomb friction when the reaction leaves the
     cone and sticks again when it stops; a Fall "slip" when it slides more than max_slip [m]
     in one stance), "strict" (a cone violation is a Fall with cause "slip") or "report"
-    (counted in StepRecord.slip_ticks and StepRecord.impact_slip, the run goes on);
+    (counted in the step records' slip_ticks and impact_slip, the run goes on);
     torque_filter: contact-constrained torques with anti-windup (rabbit.scenario.LowLevel),
     with the margins filter_normal_min [N] and friction_margin (cone friction_margin * mu);
     observer_gain [1/s]: the disturbance observer's K_O (0: off; K_O dt <= 1).

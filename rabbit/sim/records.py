@@ -1,65 +1,14 @@
-"""What a commanded run (rabbit.sim.commanded) returns: step records, the trajectory, a
-fall, the state to continue from (`HybridResult`), built from the C core's output
-(`result_of`)."""
+"""What a commanded run (rabbit.sim.commanded) returns: the C core's step records, the
+trajectory, a fall, the state to continue from (`HybridResult`), built from the C core's
+output (`result_of`)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..walk import FALL_NAMES, Fall, WalkOutput
-
-
-@dataclass(frozen=True)
-class StepRecord:
-    """One single-support phase. step_length = swing-foot x at impact; speed = length / time.
-
-    peak_abs_u [N m] (the torque the plant applied: u clipped to +-torque_limit, or the torque
-    filter's output; peak_abs_torque is the same, its older name), peak_abs_u_cmd [N m] (the
-    low level's commanded u before the limit and the filter), min_normal_force [N],
-    max_friction_ratio |F_x / F_y| and min_foot_y (lowest swing-foot height [m]: ~0 from the
-    end points, < 0 where the foot went into the ground) are taken over the control-rate
-    samples of the step and the states just after and before its impacts.
-    complete: the step began at an impact (or at a run start declared as one).
-    slip_ticks: samples of the step (the same samples) whose stance reaction left the
-    friction cone (HybridOptions.friction; 0 when not checked); impact_slip: the impulse of
-    the impact ending the step left the cone (P_y <= 0 or |P_x| / P_y > mu). In contact =
-    "strict" mode the first violation ends the run: slip_ticks stays 0, and the step whose
-    impact slipped is the last record, with impact_slip True. With contact = "slip", slip_ticks
-    counts the samples where the stance foot slid or jammed (the cone violated and the slide
-    ill-posed: jam_ticks), slide [m] is the path length of the stance foot's slide in the step
-    and slide_net [m] its displacement (included in average_speed).
-    """
-
-    index: int
-    t_start: float
-    t_impact: float
-    step_length: float
-    step_time: float
-    average_speed: float
-    peak_abs_u: float
-    min_normal_force: float
-    max_friction_ratio: float
-    min_foot_y: float
-    impulse: np.ndarray  # (x, y) [N s] on the new stance foot
-    impulse_friction_ratio: float
-    liftoff_vy: float  # old stance foot after impact [m/s]; >= 0 to lift off
-    complete: bool
-    slip_ticks: int = 0
-    impact_slip: bool = False
-    peak_abs_u_cmd: float = math.nan
-    filter_ticks: int = 0
-    slide: float = 0.0
-    slide_net: float = 0.0
-    jam_ticks: int = 0
-
-    @property
-    def peak_abs_torque(self) -> float:
-        """The applied torque's peak (= peak_abs_u; the name of older versions)."""
-        return self.peak_abs_u
-
 
 FALL_CAUSES = FALL_NAMES[1:]
 """The causes a Fall can have (the C core's RABBIT_WALK_FALL_*, "none" left out)."""
@@ -124,7 +73,12 @@ class HybridState:
 
 @dataclass
 class HybridResult:
-    steps: list[StepRecord]
+    """A commanded run. steps: the C core's step records themselves (rabbit_walk_step, the
+    fields of Core.step_dtype, read as attributes: `s.average_speed`, `s.complete`,
+    `s.slip_ticks`; every field is a double, flags and counts included; what each means:
+    core/rabbit_walk.h). With an external high level the high level's fields are NaN."""
+
+    steps: list[np.record]
     trajectory: Trajectory | None
     fall: Fall | None
     final: HybridState
@@ -136,32 +90,7 @@ class HybridResult:
 
 def result_of(out: WalkOutput, st: dict, recorded: bool) -> HybridResult:
     """A HybridResult from the C core's samples, step records and final state."""
-    steps = [
-        StepRecord(
-            index=int(r["index"]),
-            t_start=float(r["t_start"]),
-            t_impact=float(r["t_impact"]),
-            step_length=float(r["step_length"]),
-            step_time=float(r["step_time"]),
-            average_speed=float(r["average_speed"]),
-            peak_abs_u=float(r["peak_abs_u"]),
-            min_normal_force=float(r["min_normal_force"]),
-            max_friction_ratio=float(r["max_friction_ratio"]),
-            min_foot_y=float(r["min_foot_y"]),
-            impulse=np.array(r["impulse"]),
-            impulse_friction_ratio=float(r["impulse_friction_ratio"]),
-            liftoff_vy=float(r["liftoff_vy"]),
-            complete=bool(r["complete"]),
-            slip_ticks=int(r["slip_ticks"]),
-            impact_slip=bool(r["impact_slip"]),
-            peak_abs_u_cmd=float(r["peak_abs_u_cmd"]),
-            filter_ticks=int(r["filter_ticks"]),
-            slide=float(r["slide"]),
-            slide_net=float(r["slide_net"]),
-            jam_ticks=int(r["jam_ticks"]),
-        )
-        for r in out.steps
-    ]
+    steps = list(out.steps.view(np.recarray))
     s = out.samples
     trajectory = (
         Trajectory(

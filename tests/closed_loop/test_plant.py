@@ -304,7 +304,7 @@ def test_torque_limit_clips_the_plant_torque(lib, beta, orbit, unchecked):
     assert res.fall is None, res.fall
     assert max(s.peak_abs_u_cmd for s in res.steps) > limit  # the controller asked for more
     for s in res.steps:
-        assert s.peak_abs_u <= limit + 1e-12 and s.peak_abs_torque == s.peak_abs_u
+        assert s.peak_abs_u <= limit + 1e-12
     assert max(s.peak_abs_u for s in res.steps) == pytest.approx(limit)
     assert res.average_speeds()[0] != unchecked.average_speeds()[0]
     for s in unchecked.steps:  # without a limit the plant applies the controller's u
