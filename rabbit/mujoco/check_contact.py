@@ -230,15 +230,15 @@ def stance_check(
 ) -> dict:
     """Single support held by contact against the pinned-foot model, same torques.
 
-    Starts the floating MuJoCo robot at a gait's post-impact orbit state (leg a as stance)
-    and applies the orbit's torque as a feedforward schedule in the measured phase theta =
-    q1 (linear interpolation of the orbit's nodes), which is no stabilizing controller; the
-    rigid reference (rabbit.Model, foot pinned, RK4) gets the same schedule. Returns the
-    largest |q_mj - q_rigid| [rad] and |dq_mj - dq_rigid| [rad/s] over `duration` [s], the
-    stance foot's largest displacement [m] (the foot sphere rolls by its radius times the
-    tibia's rotation, 0.1 mm per rad, and may slip or sink), the least stance normal force
-    [N] and the largest swing-foot normal force [N] (a scuff, which the pinned model
-    ignores: the swing foot starts on the floor).
+    Starts the floating MuJoCo robot at a gait's post-impact orbit state (leg a as stance;
+    the C core's start, so it needs a C compiler) and applies the orbit's torque as a
+    feedforward schedule in the measured phase theta = q1 (linear interpolation of the
+    orbit's nodes), which is no stabilizing controller; the rigid reference (rabbit.Model,
+    foot pinned, RK4) gets the same schedule. Returns the largest |q_mj - q_rigid| [rad] and
+    |dq_mj - dq_rigid| [rad/s] over `duration` [s], the stance foot's largest displacement
+    [m] (the foot sphere rolls by its radius times the tibia's rotation, 0.1 mm per rad, and
+    may slip or sink), the least stance normal force [N] and the largest swing-foot normal
+    force [N] (a scuff, which the pinned model ignores: the swing foot starts on the floor).
     """
     mujoco = require_mujoco()
     from ..gait import load_gait

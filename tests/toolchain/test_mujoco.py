@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import requires_gcc
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -107,6 +108,7 @@ def test_motor_signs_match_input_matrix():
     np.testing.assert_allclose(T_CHAIN_INV.T @ d.qfrc_actuator, rm.input_matrix @ u, atol=1e-12)
 
 
+@requires_gcc
 def test_pre_impact_state_is_on_the_orbit():
     """The rigid impact of the pre-impact state used below lands on the orbit's post-impact
     state (so the MuJoCo drop starts where a walking robot would strike)."""
@@ -177,6 +179,7 @@ def test_impact_against_rigid_map(gait, torque):
     assert r.liftoff_velocity_y > 0  # the old stance foot leaves the ground
 
 
+@requires_gcc
 @pytest.mark.parametrize("gait", ["family@1.0", "low-torque"])
 def test_single_support_on_contact_matches_pinned_foot(gait):
     """0.1 s of single support held by contact vs the pinned-foot model, same feedforward.
