@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from .ranges import check_ranges
+from .ranges import DEMAND_CHANGES_MAX, check_ranges
 from .tables import (
     ALPHA_MAX,
     PLANT_CONTACTS,
@@ -83,6 +83,13 @@ def _check_table(path, name, obj) -> None:
             raise _err(path, "demand.kind", f"must be 'steps' or 'sine', got {obj.kind!r}")
         if obj.kind == "sine" and obj.mean - abs(obj.amplitude) <= 0:
             raise _err(path, "demand.amplitude", "the demanded speed must stay > 0")
+        if len(obj.changes) > DEMAND_CHANGES_MAX:
+            raise _err(
+                path,
+                "demand.changes",
+                f"must list at most {DEMAND_CHANGES_MAX} changes (the C scenario driver's "
+                f"limit), got {len(obj.changes)}",
+            )
         after = [c[0] for c in obj.changes]
         if any(b <= a for a, b in zip(after, after[1:])):
             given = [list(c) for c in obj.changes]

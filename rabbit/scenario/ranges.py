@@ -18,6 +18,10 @@ MAX_STEPS = 1_000_000
 """Most steps of one run (`steps`, --steps); the memory budget (rabbit.sim.budget) is the
 tighter bound for most runs."""
 
+DEMAND_CHANGES_MAX = 64
+"""Most changes of a step demand (`demand.changes`): the C scenario driver's
+RABBIT_WALK_CHANGES_MAX (a test reads it from the C field table)."""
+
 RANGES: dict[str, tuple[float, float, str]] = {
     # key: (low, high, unit and why)
     "steps": (1, MAX_STEPS, "steps"),

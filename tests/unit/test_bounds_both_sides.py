@@ -6,7 +6,8 @@ SAME: the two sides check the same range; both refuse the values just outside an
 accept its edges. NESTED: the scenario's sane range (rabbit.scenario.ranges) lies inside the
 C core's hard limit; both accept the scenario's edges and both refuse the values just
 outside the C limit. ENUMS: each name the loader accepts maps to a code the C core accepts,
-and the codes next to them are refused.
+and the codes next to them are refused. The number of demand changes: the C driver's limit
+on both sides.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from conftest import requires_gcc
 from rabbit import walk_config
 from rabbit.gait import load_gait
 from rabbit.scenario import ScenarioError, load_scenario
+from rabbit.scenario.ranges import DEMAND_CHANGES_MAX
 from rabbit.sim.options import HybridOptions
 from rabbit.walk import (
     DEMAND_SINE,
@@ -190,3 +192,21 @@ def test_every_name_the_loader_takes_is_a_code_the_c_core_takes(tmp_path, paper,
     for code in (min(codes.values()) - 1, max(codes.values()) + 1):
         with pytest.raises(WalkError, match=rf"{c_field} must"):
             _c_check(paper, c_field, code, {}, driver)
+
+
+def test_both_sides_take_at_most_the_c_drivers_number_of_demand_changes(tmp_path, paper):
+    drv = ScenarioDriver(Core.of(paper.library))
+    assert drv.layout.fields["demand_changes"].length == 2 * DEMAND_CHANGES_MAX
+    for n in (DEMAND_CHANGES_MAX, DEMAND_CHANGES_MAX + 1):
+        changes = "[" + ", ".join(f"[{i + 1}, 1.0]" for i in range(n)) + "]"
+        path = tmp_path / "changes.toml"
+        path.write_text(f'name = "changes"\n\n[demand]\nchanges = {changes}\n')
+        drv["demand_n_changes"] = n
+        if n <= DEMAND_CHANGES_MAX:
+            load_scenario(path)
+            drv.check()
+        else:
+            with pytest.raises(ScenarioError, match="key 'demand.changes'"):
+                load_scenario(path)
+            with pytest.raises(WalkError, match="demand_n_changes must"):
+                drv.check()
