@@ -15,36 +15,13 @@
  * "box_number": n, "inside": count, "solved": count, "fallback": count}.
  */
 #define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
+#define BENCH_NAME "torque_box_bench"
+#include "bench_util.h"
 
 #include "rabbit_model.h"
 #include "rabbit_torque_box.h"
 
 static volatile double sink;
-
-static double now(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static void die(const char *msg) {
-  fprintf(stderr, "torque_box_bench: %s\n", msg);
-  exit(2);
-}
-
-static void read_doubles(double *dst, long n) {
-  for (long i = 0; i < n; i++)
-    if (scanf("%lf", &dst[i]) != 1) die("not enough input values on stdin");
-}
-
-static void *xcalloc(long n, size_t size) {
-  void *p = calloc((size_t)(n > 0 ? n : 1), size);
-  if (!p) die("out of memory");
-  return p;
-}
 
 static const double **fd_arg;
 static double **fd_res, *fd_w, state[18], limit;
@@ -74,11 +51,6 @@ static double time_box(long n) {
     if (++k == n_cases) k = 0;
   }
   return (now() - t0) / (double)n;
-}
-
-static long number_for(double per_call, double target) {
-  long n = (long)(target / (per_call > 1e-10 ? per_call : 1e-10));
-  return n > 0 ? n : 1;
 }
 
 int main(int argc, char **argv) {

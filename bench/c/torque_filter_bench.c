@@ -19,9 +19,8 @@
  * "count": n, "ns": [...], "iterations": mean, "methods": [fast, dual, enumerate]}, ...]}.
  */
 #define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
+#define BENCH_NAME "torque_filter_bench"
+#include "bench_util.h"
 
 #include "rabbit_model.h"
 #include "rabbit_torque_filter.h"
@@ -29,28 +28,6 @@
 #define NSTATUS 6 /* -2 .. 3 */
 
 static volatile double sink;
-
-static double now(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static void die(const char *msg) {
-  fprintf(stderr, "torque_filter_bench: %s\n", msg);
-  exit(2);
-}
-
-static void read_doubles(double *dst, long n) {
-  for (long i = 0; i < n; i++)
-    if (scanf("%lf", &dst[i]) != 1) die("not enough input values on stdin");
-}
-
-static void *xcalloc(long n, size_t size) {
-  void *p = calloc((size_t)(n > 0 ? n : 1), size);
-  if (!p) die("out of memory");
-  return p;
-}
 
 typedef struct {
   const double **arg;
@@ -137,11 +114,6 @@ static double time_group(const group *g, long n) {
     if (++c == g->count) c = 0;
   }
   return (now() - t0) / (double)n;
-}
-
-static long number_for(double per_call, double target) {
-  long n = (long)(target / (per_call > 1e-10 ? per_call : 1e-10));
-  return n > 0 ? n : 1;
 }
 
 int main(int argc, char **argv) {
