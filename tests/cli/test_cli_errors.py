@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_support import run_module
 
 from rabbit._cli import InputError, one_line
 from rabbit._cli import run as run_cli
@@ -145,13 +146,7 @@ def _digest(folder: Path) -> dict:
 
 
 def _cli(module: str, args: list[str], cwd: Path, timeout: float = 180):
-    return subprocess.run(
-        [sys.executable, "-m", module, *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=timeout,
-    )
+    return run_module(module, *args, cwd=cwd, timeout=timeout)
 
 
 @pytest.fixture(scope="module")

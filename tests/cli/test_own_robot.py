@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from cli_support import run_module
 from conftest import MODELS_DIR
 
 from rabbit.gait import load_gait
@@ -19,9 +19,7 @@ from rabbit_codegen.params import load_model
 
 
 def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=600
-    )
+    return run_module(*args, cwd=cwd, timeout=600)
 
 
 def test_committed_gaits_record_rabbits_hash():

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_support import run_module
 
 from rabbit import _native
 
@@ -289,13 +290,7 @@ SCENARIO = 'name = "t"\ngait = "family"\nsteps = {steps}\nknobs = ["pace"]\n{ext
 
 def _cli(module: str, args: list[str], cwd: Path, timeout: float = 120):
     start = time.monotonic()
-    proc = subprocess.run(
-        [sys.executable, "-m", module, *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    proc = run_module(module, *args, cwd=cwd, timeout=timeout)
     return proc, time.monotonic() - start
 
 

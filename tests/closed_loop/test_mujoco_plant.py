@@ -14,13 +14,11 @@ from __future__ import annotations
 import builtins
 import dataclasses
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_support import run_module
 from conftest import requires_gcc
 
 mujoco = pytest.importorskip("mujoco")
@@ -164,14 +162,7 @@ def test_mujoco_engine_without_the_package_names_pip(monkeypatch, tmp_path):
 
 
 def _cli(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "rabbit.simulate", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, "PYTHONPATH": str(REPO)},
-    )
+    return run_module("rabbit.simulate", *args, cwd=cwd, timeout=300)
 
 
 def test_cli_plant_mujoco(tmp_path):

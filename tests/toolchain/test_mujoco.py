@@ -13,13 +13,11 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_support import run_module
 from conftest import requires_gcc
 
 mujoco = pytest.importorskip("mujoco")
@@ -218,14 +216,7 @@ def test_mjcf_loads_for_every_model_file(path, weld):
 
 
 def _cli(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "rabbit.mujoco.mjcf", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env={**os.environ, "PYTHONPATH": str(REPO)},
-    )
+    return run_module("rabbit.mujoco.mjcf", *args, cwd=cwd, timeout=120)
 
 
 def test_cli_writes_a_file(tmp_path):

@@ -13,11 +13,10 @@ and every number the API returns is finite.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli_support import run_module
 from conftest import REPO_ROOT
 from hzd_support import (
     IOLinearizingWalker,
@@ -352,13 +351,7 @@ def test_verdict_bits_agree_with_margin_values(gait):
 
 
 def run_cli(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "rabbit.gait", *args],
-        capture_output=True,
-        text=True,
-        cwd=REPO_ROOT,
-        timeout=120,
-    )
+    return run_module("rabbit.gait", *args, cwd=REPO_ROOT, timeout=120)
 
 
 def test_cli_report_text(model):
