@@ -119,6 +119,36 @@ def uniform_model(_uniform_model_future):
 
 
 @pytest.fixture(scope="session")
+def lib():
+    """The compiled library of the committed generated/ (control_support.control_library)."""
+    from control_support import control_library
+
+    return control_library()
+
+
+@pytest.fixture(scope="session")
+def beta(lib):
+    """beta of the M = 3 reference gait (control_support.reference_beta)."""
+    from control_support import reference_beta
+
+    return reference_beta(lib)
+
+
+@pytest.fixture(scope="session")
+def orbit(lib, beta):
+    """The reference orbit's margins: stance and impact friction ratios, peak torque, step
+    time."""
+    from rabbit_codegen.zero_dynamics import DEFAULT_LIMITS, MARGIN_NAMES
+
+    margins, _ = lib["rabbit_gait_m3_margins"](beta, np.array(DEFAULT_LIMITS))
+    v = dict(zip(MARGIN_NAMES, np.ravel(margins), strict=True))
+    stance, impact = float(v["max_friction_ratio"]), float(v["impulse_friction_ratio"])
+    assert 0.0 < stance < impact  # the slip cases need a stance ratio below the impact's
+    step_time = float(lib["rabbit_gait_m3_hzd"](beta)[1][0])
+    return {"stance": stance, "impact": impact, "torque": float(v["peak_torque"]), "T": step_time}
+
+
+@pytest.fixture(scope="session")
 def casadi_model():
     """The same functions evaluated by CasADi (no compiled code)."""
     return rabbit.Model.load("rabbit", backend="casadi")

@@ -33,10 +33,10 @@ REFERENCE_Q_MINUS = (
 REFERENCE_INTERIOR = (1.22510561477735, 1.9358237876119653, -0.03584395319920278, 3.541696097130432)
 
 
-def control_library(tmp_dir: Path | None = None):
+def control_library():
     """The committed generated library (model, gait, control and the C core). Stale
     generated code is an error (StaleGeneratedCodeError says: run `make generate`): no test
-    regenerates code behind the user's back. tmp_dir is unused (kept for the fixtures)."""
+    regenerates code behind the user's back."""
     return _library.load_library("rabbit")
 
 

@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import requires_gcc
-from control_support import control_library, reference_beta, walk_from
+from control_support import walk_from
 
 from rabbit.sim.low_level import LowLevel
 from rabbit.sim.options import PAPER_GAINS, HybridOptions
@@ -20,16 +20,6 @@ from rabbit.sim.orbit_start import post_impact_orbit_state
 
 pytestmark = requires_gcc
 RNG_SEED = 7
-
-
-@pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return control_library(tmp_path_factory.mktemp("generated-control"))
-
-
-@pytest.fixture(scope="module")
-def beta(lib):
-    return reference_beta(lib)
 
 
 def simulator(lib, **options) -> LowLevel:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import requires_gcc
-from control_support import control_library, gait_file, reference_beta, walk_from
+from control_support import gait_file, reference_beta, walk_from
 
 from rabbit.sim.low_level import LowLevel
 from rabbit.sim.options import FLBSGains, HybridOptions
@@ -20,16 +20,6 @@ from rabbit.sim.orbit_start import post_impact_orbit_state
 from rabbit.sim.records import FallError
 
 pytestmark = requires_gcc
-
-
-@pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return control_library(tmp_path_factory.mktemp("generated-control"))
-
-
-@pytest.fixture(scope="module")
-def beta(lib):
-    return reference_beta(lib)
 
 
 def on_orbit(lib, beta, M=3, n_steps=3, **options):

@@ -13,7 +13,7 @@ import re
 import numpy as np
 import pytest
 from conftest import requires_gcc
-from control_support import control_library, reference_beta, walk_from
+from control_support import walk_from
 
 from rabbit.results import RunResults, format_summary, summarize
 from rabbit.scenario import Plant, Scenario, ScenarioError, load_scenario
@@ -165,29 +165,6 @@ def test_hybrid_options_validate_the_contact_settings():
 
 
 # ---------------------------------------------------------------------- closed loop
-
-
-@pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return control_library(tmp_path_factory.mktemp("generated-control"))
-
-
-@pytest.fixture(scope="module")
-def beta(lib):
-    return reference_beta(lib)
-
-
-@pytest.fixture(scope="module")
-def orbit(lib, beta):
-    """The reference orbit's margins: stance and impact friction ratios, peak torque."""
-    from rabbit_codegen.zero_dynamics import DEFAULT_LIMITS, MARGIN_NAMES
-
-    margins, _ = lib["rabbit_gait_m3_margins"](beta, np.array(DEFAULT_LIMITS))
-    v = dict(zip(MARGIN_NAMES, np.ravel(margins), strict=True))
-    stance, impact = float(v["max_friction_ratio"]), float(v["impulse_friction_ratio"])
-    assert 0.0 < stance < impact  # the cases below need a stance ratio below the impact's
-    step_time = float(lib["rabbit_gait_m3_hzd"](beta)[1][0])
-    return {"stance": stance, "impact": impact, "torque": float(v["peak_torque"]), "T": step_time}
 
 
 def walk(lib, beta, n_steps=3, hook=None, **options):

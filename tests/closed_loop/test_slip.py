@@ -14,32 +14,13 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import kinetic_energy, link_masses, link_states, requires_gcc
-from control_support import control_library, reference_beta, walk_from
+from control_support import walk_from
 
 from rabbit.scenario import ScenarioError, load_scenario
 from rabbit.sim.low_level import LowLevel
 from rabbit.sim.options import HybridOptions
 from rabbit.sim.orbit_start import post_impact_orbit_state
 from rabbit.simulate import simulate
-
-
-@pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return control_library(tmp_path_factory.mktemp("generated-slip"))
-
-
-@pytest.fixture(scope="module")
-def beta(lib):
-    return reference_beta(lib)
-
-
-@pytest.fixture(scope="module")
-def orbit(lib, beta):
-    from rabbit_codegen.zero_dynamics import DEFAULT_LIMITS, MARGIN_NAMES
-
-    margins, _ = lib["rabbit_gait_m3_margins"](beta, np.array(DEFAULT_LIMITS))
-    v = dict(zip(MARGIN_NAMES, np.ravel(margins), strict=True))
-    return {"stance": float(v["max_friction_ratio"]), "impact": float(v["impulse_friction_ratio"])}
 
 
 def walk(lib, beta, n_steps=3, **options):

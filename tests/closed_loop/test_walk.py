@@ -9,7 +9,7 @@ import threading
 import numpy as np
 import pytest
 from conftest import requires_gcc
-from control_support import control_library, reference_beta, walk_from
+from control_support import walk_from
 
 from rabbit import walk_config
 from rabbit.gait import load_gait
@@ -214,13 +214,11 @@ def _on_orbit(lib, beta, n_steps=1, **options):
     return sim, walk_from(sim, sim.initial_state(q, dq, beta), beta, n_steps=n_steps)
 
 
-def test_walker_locates_the_impact_in_a_tick_to_1e_9(tmp_path_factory):
+def test_walker_locates_the_impact_in_a_tick_to_1e_9(lib, beta):
     """Walker.locate_impact (the C core's Brent's method on the swing foot's height over the
     RK4 map of s in (0, dt]) from the last tick before an impact: the root is the run's impact
     time, it brackets a sign change of the foot height within 1e-9 s, and the same substep h
     on two tick grids gives the same impact time to 1e-9 s."""
-    lib = control_library(tmp_path_factory.mktemp("generated-control"))
-    beta = reference_beta(lib)
     sim, res = _on_orbit(lib, beta, substeps=4)
     tr = res.trajectory
     k = len(tr.t) - 2  # the last tick before the impact sample
