@@ -63,3 +63,38 @@ def walk_from(sim: LowLevel, x0, beta, dbeta=None, **run) -> HybridResult:
     """A run of sim's low level from x0 in the C core (rabbit.sim.commanded.run_commanded;
     `run`: n_steps, t_final, hook, tau_dist)."""
     return run_commanded(sim.library, sim.options, start_state(x0, beta, dbeta), **run)
+
+
+def pace_walker(family, v: float = 1.0, friction: float = 0.7):
+    """A Walker on the family with the pace knob at demand v [m/s], 150 N m and friction mu,
+    the rest the defaults (rabbit.walk_config.scenario)."""
+    from rabbit import walk_config
+    from rabbit.knobs import knob_map
+    from rabbit.reachable import reachable_range
+    from rabbit.scenario import Demand, Scenario
+    from rabbit.sim.options import HybridOptions
+    from rabbit.walk import Core, Walker
+
+    sc = Scenario(name="t", knobs=("pace",), demand=Demand(initial=v))
+    knobs = knob_map(family, sc.high_level)
+    reach = reachable_range(knobs, sc.knobs, sc.high_level)
+    opts = HybridOptions(torque_limit=150.0, friction=friction)
+    cfg = walk_config.scenario(Core.of(family.library), sc, knobs, opts, reach)
+    return Walker(family.library, cfg)
+
+
+def paper_step_at(v: float, steps: int, model: str = "", feedback: str = "model"):
+    """paper-step at the constant demand v [m/s] for `steps` steps, with the plant's model
+    ("" = the controller's) and the high level's feedback."""
+    import dataclasses
+
+    from rabbit.scenario import Demand, load_scenario
+
+    sc = load_scenario("paper-step")
+    return dataclasses.replace(
+        sc,
+        demand=Demand(initial=v),
+        steps=steps,
+        plant=dataclasses.replace(sc.plant, model=model),
+        high_level=dataclasses.replace(sc.high_level, feedback=feedback),
+    )

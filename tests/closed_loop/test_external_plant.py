@@ -8,15 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import requires_gcc
+from control_support import pace_walker
 
-from rabbit import walk_config
 from rabbit.gait import load_gait
-from rabbit.knobs import knob_map
 from rabbit.model import Model
-from rabbit.reachable import reachable_range
-from rabbit.scenario import Demand, Scenario
-from rabbit.sim.options import HybridOptions
-from rabbit.walk import Core, Walker
 
 pytestmark = requires_gcc
 STEPS = 6
@@ -24,12 +19,7 @@ SUBSTEPS = 5
 
 
 def _walker(family, v):
-    sc = Scenario(name="t", knobs=("pace",), demand=Demand(initial=v))
-    knobs = knob_map(family, sc.high_level)
-    reach = reachable_range(knobs, sc.knobs, sc.high_level)
-    opts = HybridOptions(torque_limit=150.0, friction=0.7)
-    cfg = walk_config.scenario(Core.of(family.library), sc, knobs, opts, reach)
-    return Walker(family.library, cfg)
+    return pace_walker(family, v)
 
 
 def _python_plant_walk(walker, model, steps, dt=1e-3):

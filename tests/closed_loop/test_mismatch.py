@@ -13,8 +13,9 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import requires_gcc
+from control_support import paper_step_at
 
-from rabbit.scenario import Demand, ScenarioError, load_scenario
+from rabbit.scenario import ScenarioError, load_scenario
 from rabbit.simulate import simulate
 
 pytestmark = requires_gcc
@@ -22,14 +23,7 @@ STEPS = 80
 
 
 def _run(tmp_path, name, v=1.0, model="", feedback="model", steps=STEPS):
-    sc = load_scenario("paper-step")
-    sc = dataclasses.replace(
-        sc,
-        demand=Demand(initial=v),
-        steps=steps,
-        plant=dataclasses.replace(sc.plant, model=model),
-        high_level=dataclasses.replace(sc.high_level, feedback=feedback),
-    )
+    sc = paper_step_at(v, steps, model, feedback)
     out = tmp_path / name
     summary = simulate(sc, out=out, progress=False, figures=False, animation=False)
     assert not summary["fell"], summary.get("fall")

@@ -19,22 +19,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import requires_gcc
+from control_support import pace_walker
 
 mujoco = pytest.importorskip("mujoco")
 
-from rabbit import walk_config  # noqa: E402
 from rabbit.gait import load_gait  # noqa: E402
-from rabbit.knobs import knob_map  # noqa: E402
 from rabbit.mujoco import native  # noqa: E402
 from rabbit.mujoco.limits import MAX_UNLOADED  # noqa: E402
 from rabbit.mujoco.plant import run_mujoco  # noqa: E402
 from rabbit.mujoco.plant_output import mujoco_notes  # noqa: E402
-from rabbit.reachable import reachable_range  # noqa: E402
-from rabbit.scenario import Demand, Scenario, load_scenario  # noqa: E402
-from rabbit.sim.options import HybridOptions  # noqa: E402
+from rabbit.scenario import load_scenario  # noqa: E402
 from rabbit.study import closed_loop  # noqa: E402
 from rabbit.study.push import PushParams, scenario  # noqa: E402
-from rabbit.walk import Core, Walker  # noqa: E402
 
 pytestmark = requires_gcc
 SOURCE = Path(native.__file__).resolve().parent / "c"
@@ -46,12 +42,7 @@ def family():
 
 
 def _walker(family, v=1.0):
-    sc = Scenario(name="t", knobs=("pace",), demand=Demand(initial=v))
-    knobs = knob_map(family, sc.high_level)
-    reach = reachable_range(knobs, sc.knobs, sc.high_level)
-    opts = HybridOptions(torque_limit=150.0, friction=0.7)
-    cfg = walk_config.scenario(Core.of(family.library), sc, knobs, opts, reach)
-    return Walker(family.library, cfg)
+    return pace_walker(family, v)
 
 
 def _both(make_walker, params, steps, **kw):

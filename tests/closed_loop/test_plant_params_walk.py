@@ -5,11 +5,10 @@ tests/unit/test_plant_params.py.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from conftest import requires_gcc
+from control_support import paper_step_at
 
 from rabbit_codegen.params import load_model, plant_param_vector
 
@@ -19,18 +18,10 @@ STEPS = 12
 def _walk(tmp_path, name, v=1.2, model="", params=None, feedback="model", steps=STEPS):
     """paper-step at constant demand v: the per-step rows, through rabbit.simulate
     ([plant] model) or, with params, the study's closed loop on set_plant_params."""
-    from rabbit.scenario import Demand, load_scenario
     from rabbit.simulate import simulate
     from rabbit.study import mismatch
 
-    sc = load_scenario("paper-step")
-    sc = dataclasses.replace(
-        sc,
-        demand=Demand(initial=v),
-        steps=steps,
-        plant=dataclasses.replace(sc.plant, model=model),
-        high_level=dataclasses.replace(sc.high_level, feedback=feedback),
-    )
+    sc = paper_step_at(v, steps, model, feedback)
     if params is not None:
         o = mismatch.run_with_plant_params(sc, steps, params)
         assert not o.fell, o.fall_detail
