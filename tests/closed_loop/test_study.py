@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from study_support import local_cluster
 
 from rabbit.study import closed_loop, kinds, push, runner, stats
 from rabbit.study.__main__ import main
@@ -106,21 +107,12 @@ def test_push_trial_is_pure_and_matches_simulate(built):
 
 
 def test_pool_and_dask_give_the_same_rows(built, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("distributed")
     pool = runner.run_study("push", out=tmp_path / "pool", workers=2, **SMALL)
-    cluster = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    )
-    try:
+    with local_cluster() as cluster:
         dask = runner.run_study(
             "push", out=tmp_path / "dask", scheduler=cluster.scheduler_address, **SMALL
         )
-    finally:
-        cluster.close()
     a = (tmp_path / "pool" / "trials.csv").read_text()
     b = (tmp_path / "dask" / "trials.csv").read_text()
     assert a == b
@@ -328,21 +320,12 @@ def test_mismatch_trial_is_pure_and_pairs_share_their_robot(built):
 
 
 def test_mismatch_pool_and_dask_give_the_same_rows(built, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("distributed")
     pool = runner.run_study("mismatch", out=tmp_path / "pool", workers=2, **MISMATCH)
-    cluster = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    )
-    try:
+    with local_cluster() as cluster:
         dask = runner.run_study(
             "mismatch", out=tmp_path / "dask", scheduler=cluster.scheduler_address, **MISMATCH
         )
-    finally:
-        cluster.close()
     a = (tmp_path / "pool" / "trials.csv").read_text()
     assert a == (tmp_path / "dask" / "trials.csv").read_text()
     rows = read_trials_csv(tmp_path / "pool" / "trials.csv")
