@@ -139,3 +139,26 @@ def sliding_dynamics(q, dq, u, tau_dist, mu_s, p: ModelParams):
     z = z0 - (mu_s * Fn) * w1
     schur = Df[6, 6] - a.T @ ldl_substitute(L, d, a)
     return z[:N_DOF], z[N_DOF], ca.vertcat(-mu_s * Fn, Fn), den / schur
+
+
+# ---------------------------------------------------------------- stance foot in the air
+
+
+def flight_dynamics(q, dq, u, tau_dist, p: ModelParams):
+    """(ddq, dd_f): both feet off the ground, D_f z = (B (u + tau_dist), 0, 0) - h_f with
+    z = (ddq, ddx_f, ddy_f) (floating_mass_matrix, floating_bias: h_f does not depend on the
+    foot's velocity). One LDL^T of the 7x7 D_f."""
+    Df = floating_mass_matrix(q, p)
+    tau = ca.vertcat(ca.DM(input_matrix()) @ (u + tau_dist), 0, 0)
+    z = ldl_substitute(*ldl_factor(Df), tau - floating_bias(q, dq, p))
+    return z[:N_DOF], z[N_DOF:]
+
+
+def foot_inverse_inertia(q, p: ModelParams):
+    """(Y, G): the columns of D_f^-1 for (x_f, y_f), Y = (D_f^-1)[0:5, 5:7] (5x2) and the
+    foot's inverse inertia (Delassus matrix) G = (D_f^-1)[5:7, 5:7] (2x2, symmetric positive
+    definite). An impulse P = (P_x, P_y) on the stance foot changes dq by Y P and the foot's
+    velocity by G P: a landing that stops the foot takes P = -G^-1 v_f-."""
+    L, d = ldl_factor(floating_mass_matrix(q, p))
+    cols = ca.horzcat(*[ldl_substitute(L, d, ca.DM.eye(N_DOF + 2)[:, N_DOF + k]) for k in range(2)])
+    return cols[:N_DOF, :], cols[N_DOF:, :]

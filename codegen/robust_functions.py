@@ -62,10 +62,31 @@ SLIDING_DOC = (
 )
 
 SLIDING_IMPACT_DOC = (
-    "rabbit_impact_map when the old stance foot slides at dx_f at the impact: the rigid "
-    "impact on the 7-DOF model with dp_sw- = J_sw dq + (dx_f, 0) (every point moves dx_f "
-    "faster); equal to rabbit_impact_map at dx_f = 0. After it the new stance foot is at "
-    "rest (stuck: apply the stick rule of rabbit_sliding_dynamics at the post-impact state)."
+    "rabbit_impact_map when the old stance foot moves at v_f = (dx_f, dy_f) at the impact "
+    "(it slides: (dx_f, 0); it is in the air: rabbit_flight_dynamics): the rigid impact on "
+    "the 7-DOF model with dp_sw- = J_sw dq + v_f (every point moves v_f faster); equal to "
+    "rabbit_impact_map at v_f = 0. After it the new stance foot is at rest (stuck: apply "
+    "the stick rule of rabbit_sliding_dynamics at the post-impact state)."
+)
+
+
+FLIGHT_DOC = (
+    "Both feet off the ground (the stance foot lifted: its reaction would pull, F_y < 0). "
+    "Coordinates: q and the stance foot's position (x_f, y_f), every point at (x_f, y_f) + "
+    "(the stance-foot-relative point of rabbit_kinematics), so the swing foot's height is "
+    "y_f + rabbit_swing_foot's. D_f (ddq, dd_f) = (B (u + tau_dist), 0, 0) - h_f, with D_f "
+    "the 7x7 mass matrix of the free robot; the result does not depend on the foot's "
+    "position nor its velocity (translation invariance). The stance foot lands when y_f "
+    "returns to 0: rabbit_foot_inverse_inertia gives the landing impulse."
+)
+
+FOOT_INERTIA_DOC = (
+    "The stance foot's impulse response on the free robot (coordinates of "
+    "rabbit_flight_dynamics): an impulse P = (P_x, P_y) [N s] on the stance foot changes dq "
+    "by Y P and the foot's velocity (dx_f, dy_f) by G P, with (Y; G) the last two columns of "
+    "D_f^-1; G is the foot's inverse inertia (Delassus matrix), symmetric positive definite. "
+    "A rigid landing that stops the foot takes P = -G^-1 v_f-; if |P_x| > mu P_y it slides: "
+    "P = P_y (-mu s, 1), s = sign(dx_f), P_y = -dy_f- / (G_yy - mu s G_yx)."
 )
 
 
@@ -108,6 +129,7 @@ def add_model_functions(mod: CModule, p: ModelParams, docs: dict) -> None:
     )
     _add_sliding(mod, "rabbit_sliding_dynamics", SLIDING_DOC, p, docs, None)
     _add_sliding_impact(mod, "rabbit_sliding_impact_map", SLIDING_IMPACT_DOC, p, None)
+    _add_flight(mod, "rabbit_flight_dynamics", "rabbit_foot_inverse_inertia", p, docs, None)
 
 
 def add_plant_functions(mod: CModule, ps: ModelParams, docs: dict, pi) -> None:
@@ -117,6 +139,9 @@ def add_plant_functions(mod: CModule, ps: ModelParams, docs: dict, pi) -> None:
     _add_sliding(mod, "rabbit_plant_sliding_dynamics", doc, ps, docs, pi)
     doc = "rabbit_sliding_impact_map of the model with link parameters params."
     _add_sliding_impact(mod, "rabbit_plant_sliding_impact_map", doc, ps, pi)
+    _add_flight(
+        mod, "rabbit_plant_flight_dynamics", "rabbit_plant_foot_inverse_inertia", ps, docs, pi
+    )
 
 
 def _add_sliding(mod: CModule, name: str, doc: str, p: ModelParams, docs: dict, pi) -> None:
@@ -154,12 +179,12 @@ def _add_sliding(mod: CModule, name: str, doc: str, p: ModelParams, docs: dict, 
 def _add_sliding_impact(mod: CModule, name: str, doc: str, p: ModelParams, pi) -> None:
     q = ca.SX.sym("q", 5)
     dq = ca.SX.sym("dq", 5)
-    dxf = ca.SX.sym("dx_f")
-    imp = impact.impact_map(q, dq, p, ca.vertcat(dxf, 0))
+    v_f = ca.SX.sym("v_f", 2)
+    imp = impact.impact_map(q, dq, p, v_f)
     inputs = [
         ("q", q, "pre-impact angles [rad] (swing foot on the ground)"),
         ("dq", dq, "pre-impact velocities [rad/s]"),
-        ("dx_f", dxf, "horizontal velocity of the sliding stance foot before impact [m/s]"),
+        ("v_f", v_f, "velocity (dx_f, dy_f) of the old stance foot before impact [m/s]"),
     ]
     mod.add(
         name,
@@ -174,5 +199,43 @@ def _add_sliding_impact(mod: CModule, name: str, doc: str, p: ModelParams, pi) -
                 imp["liftoff_velocity"],
                 "old stance foot world velocity after impact (x, y) [m/s]",
             ),
+        ],
+    )
+
+
+def _add_flight(mod: CModule, name: str, inertia_name: str, p: ModelParams, docs: dict, pi):
+    q = ca.SX.sym("q", 5)
+    dq = ca.SX.sym("dq", 5)
+    u = ca.SX.sym("u", 4)
+    tau = ca.SX.sym("tau_dist", 4)
+    ddq, ddf = contact.flight_dynamics(q, dq, u, tau, p)
+    extra = [pi] if pi is not None else []
+    mod.add(
+        name,
+        FLIGHT_DOC
+        if pi is None
+        else "rabbit_flight_dynamics of the model with link parameters params.",
+        [
+            ("q", q, docs["q"]),
+            ("dq", dq, docs["dq"]),
+            ("u", u, docs["u"]),
+            ("tau_dist", tau, TAU_DOC),
+            *extra,
+        ],
+        [
+            ("ddq", ddq, "angular accelerations [rad/s^2]"),
+            ("dd_f", ddf, "acceleration (ddx_f, ddy_f) of the stance foot [m/s^2]"),
+        ],
+    )
+    Y, G = contact.foot_inverse_inertia(q, p)
+    mod.add(
+        inertia_name,
+        FOOT_INERTIA_DOC
+        if pi is None
+        else "rabbit_foot_inverse_inertia of the model with link parameters params.",
+        [("q", q, docs["q"]), *extra],
+        [
+            ("Y", Y, "d(dq)/dP [rad/(s N s)], 5x2 column-major: Y[i + 5k] = d dq_i / d P_k"),
+            ("G", G, "d(v_f)/dP [m/(s N s)], 2x2 column-major"),
         ],
     )

@@ -194,8 +194,12 @@ _API_DOC = """\
  *   rabbit_sliding_dynamics(q, dq, u, tau_dist, mu_s) -> ddq, ddx_f, F, kn (and
  *     rabbit_plant_sliding_dynamics(..., params)): the stance foot sliding under Coulomb
  *     friction, F_x = -mu_s F_n; the stick-slip rule is in its doc.
- *   rabbit_sliding_impact_map(q, dq, dx_f) (and rabbit_plant_...): rabbit_impact_map when
- *     the old stance foot slides at dx_f at the impact."""
+ *   rabbit_sliding_impact_map(q, dq, v_f) (and rabbit_plant_...): rabbit_impact_map when
+ *     the old stance foot moves at v_f = (dx_f, dy_f) at the impact (sliding, in the air).
+ *   rabbit_flight_dynamics(q, dq, u, tau_dist) -> ddq, dd_f (and rabbit_plant_...): the
+ *     stance foot lifted, both feet in the air (the 7-DOF free robot).
+ *   rabbit_foot_inverse_inertia(q) -> Y, G (and rabbit_plant_...): an impulse P on the
+ *     stance foot changes dq by Y P and its velocity by G P (the landing impact)."""
 
 
 def _function_names(modules: list[CModule]) -> list[str]:

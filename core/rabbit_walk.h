@@ -140,6 +140,12 @@ typedef struct {
    * STRICT: the first cone violation is a fall "slip"; REPORT: violations are counted. */
   int contact;
   double max_slip;            /* SLIP: the longest slide of the stance foot in a stance [m] */
+  /* SLIP: where the stuck or sliding foot's reaction would pull (F_y < 0), the stance foot
+   * lifts: both feet fly (rabbit_flight_dynamics) until it lands again (a rigid landing
+   * impact, rabbit_foot_inverse_inertia). A fall "normal_force" when it stays in the air
+   * longer than max_flight or rises higher than max_lift: a hop, not a fall, within them. */
+  double max_flight;          /* SLIP: the longest flight of the stance foot [s] */
+  double max_lift;            /* SLIP: the highest the stance foot may rise [m] */
   /* Contact-constrained torques (rabbit_torque_filter.h): each tick the low level's torque
    * is replaced by the closest one with |u_i| <= torque_limit, stance F_n >= filter_normal_min
    * and |F_t| <= friction_margin * friction * F_n (the controller's model at the measured
@@ -262,6 +268,9 @@ typedef struct {
   double slide, slide_net;     /* the stance foot's slide in the step: path length int |dx_f| dt
                                 * and net displacement x_f [m] (contact SLIP; else 0) */
   double jam_ticks;            /* ticks with the cone violated and no slide (Painleve) */
+  double flights;              /* SLIP: times the stance foot lifted off in the step */
+  double flight_time;          /* SLIP: time the stance foot was in the air in the step [s] */
+  double max_lift;             /* SLIP: the stance foot's highest point in the step [m] */
   /* the high level when the step closed (NaN with an external high level) */
   double v_desired, v_recommended, pace, torso, step_length_c, psi, alpha1, alpha2;
   double saturated, out_of_range, disturbed;
@@ -301,6 +310,10 @@ typedef struct {
    * with params, or with no other member: this library's. NULL for another library's
    * plant: it cannot slide, and SLIP judges its contact as STRICT. */
   rabbit_walk_fn sliding_dynamics, sliding_impact_map;
+  /* The stance foot in the air (contact SLIP): rabbit_flight_dynamics and
+   * rabbit_foot_inverse_inertia of the plant's library, NULL as for the sliding pair; a
+   * plant without them cannot lift its stance foot (F_y < 0 stays a fall "normal_force"). */
+  rabbit_walk_fn flight_dynamics, foot_inverse_inertia;
 } rabbit_walk_plant;
 
 /* The parametric plant's params: (torso, femur, tibia) x (length, mass, inertia, com). */
@@ -337,6 +350,8 @@ enum {
   RABBIT_WALK_FN_MOMENTUM_RATE,    /* rabbit_momentum_rate_free (the observer) */
   RABBIT_WALK_FN_SLIDING_DYNAMICS, /* the plant's sliding stance foot (NULL: cannot slide) */
   RABBIT_WALK_FN_SLIDING_IMPACT,   /* the plant's impact map with the stance foot sliding */
+  RABBIT_WALK_FN_FLIGHT_DYNAMICS,  /* the plant with the stance foot in the air */
+  RABBIT_WALK_FN_FOOT_INERTIA,     /* the plant's stance-foot impulse response (landing) */
   RABBIT_WALK_N_FN
 };
 

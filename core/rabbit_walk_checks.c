@@ -11,7 +11,10 @@ void rabbit_wi_stats_reset(rabbit_walk_stats* s) {
   s->slip_ticks = 0;
   s->filter_ticks = 0;
   s->jam_ticks = 0;
+  s->flights = 0;
   s->slide = 0.0;
+  s->flight_time = 0.0;
+  s->max_lift = 0.0;
 }
 
 void rabbit_wi_stats_add(rabbit_walk* w, const double* u, const rabbit_walk_monitor* m) {
@@ -29,6 +32,7 @@ void rabbit_wi_stats_add(rabbit_walk* w, const double* u, const rabbit_walk_moni
   s->peak_abs_u = fmax(s->peak_abs_u, peak_applied);
   s->min_foot_y = fmin(s->min_foot_y, m->foot_p[1]);
   s->min_normal_force = fmin(s->min_normal_force, fy);
+  if (d->flight) return; /* no reaction in the air: no friction ratio */
   ratio = fy > 0.0 ? fabs(fx) / fy : INFINITY;
   s->max_friction_ratio = fmax(s->max_friction_ratio, ratio);
 }
@@ -130,7 +134,14 @@ static int fall_cause(const rabbit_walk* w, int contact, char* d, size_t size) {
     snprintf(d, size, "dtheta/dt = %.4f rad/s <= %g rad/s", s->x[5], g->theta_dot_min);
     return RABBIT_WALK_FALL_THETA_DOT;
   }
-  if (contact && m->grf[1] < g->normal_force_min) {
+  if (contact && s->flight && (s->airborne > g->max_flight || s->foot[2] > g->max_lift)) {
+    snprintf(d, size,
+             "the stance foot lifted off: in the air for %.1f ms (max_flight %g ms), "
+             "%.3f mm up (max_lift %g mm)",
+             1e3 * s->airborne, 1e3 * g->max_flight, 1e3 * s->foot[2], 1e3 * g->max_lift);
+    return RABBIT_WALK_FALL_NORMAL_FORCE;
+  }
+  if (contact && !s->flight && m->grf[1] < g->normal_force_min) {
     snprintf(d, size, "stance normal force %.2f N < %g N", m->grf[1], g->normal_force_min);
     return RABBIT_WALK_FALL_NORMAL_FORCE;
   }

@@ -26,6 +26,8 @@ static void default_low_level(rabbit_walk_config* cfg) {
   cfg->friction = 0.7;
   cfg->contact = RABBIT_WALK_CONTACT_SLIP;
   cfg->max_slip = 0.02;
+  cfg->max_flight = 0.028; /* 2 sqrt(2 max_lift / g): a ballistic hop max_lift high */
+  cfg->max_lift = 1e-3;
   cfg->torque_filter = 1;
   cfg->filter_normal_min = 20.0;
   cfg->friction_margin = 0.9;
@@ -133,6 +135,8 @@ int rabbit_wi_check_config(rabbit_walk* w) {
   if (g->contact < RABBIT_WALK_CONTACT_REPORT || g->contact > RABBIT_WALK_CONTACT_SLIP)
     FAIL("contact must be 0 (report), 1 (strict) or 2 (slip)");
   if (!(g->max_slip > 0.0 && isfinite(g->max_slip))) FAIL("max_slip must be > 0");
+  if (!(g->max_flight >= 0.0 && isfinite(g->max_flight))) FAIL("max_flight must be >= 0");
+  if (!(g->max_lift >= 0.0 && isfinite(g->max_lift))) FAIL("max_lift must be >= 0");
   if (g->high_level == RABBIT_WALK_HL_INTERNAL && !(g->speed_min <= g->speed_max))
     FAIL("speed_min must be <= speed_max");
   return 0;
@@ -189,7 +193,8 @@ typedef struct {
 static const walk_field config_fields[] = {
     CI(M), CD(dt), CI(substeps), CD(eps), CD(gains), CI(reinit_u), CD(event_tol),
     CD(torque_limit), CD(hip_min), CD(theta_dot_min), CD(normal_force_min),
-    CD(max_step_time), CD(scuff_depth), CD(friction), CI(contact), CD(max_slip), CI(torque_filter),
+    CD(max_step_time), CD(scuff_depth), CD(friction), CI(contact), CD(max_slip),
+    CD(max_flight), CD(max_lift), CI(torque_filter),
     CD(filter_normal_min), CD(friction_margin), CD(observer_gain), CI(record),
     CI(knob_map), CI(active), CD(k0), CD(knob_scales), CD(torso_bounds), CD(step_bounds),
     CD(limits), CI(failure_bits), CI(valid_knob), CD(valid_range), CD(beta_nom),
@@ -217,7 +222,8 @@ static const walk_field step_fields[] = {
     RD(average_speed), RD(peak_abs_u), RD(peak_abs_u_cmd), RD(min_normal_force),
     RD(max_friction_ratio), RD(min_foot_y), RD(impulse), RD(impulse_friction_ratio),
     RD(liftoff_vy), RD(complete), RD(slip_ticks), RD(impact_slip), RD(filter_ticks),
-    RD(slide), RD(slide_net), RD(jam_ticks), RD(v_desired),
+    RD(slide), RD(slide_net), RD(jam_ticks), RD(flights), RD(flight_time), RD(max_lift),
+    RD(v_desired),
     RD(v_recommended), RD(pace), RD(torso), RD(step_length_c), RD(psi), RD(alpha1),
     RD(alpha2), RD(saturated), RD(out_of_range), RD(disturbed),
 };

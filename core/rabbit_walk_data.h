@@ -17,8 +17,9 @@ typedef struct {
 
 typedef struct {
   double peak_abs_u, peak_abs_u_cmd, min_normal_force, max_friction_ratio, min_foot_y;
-  long slip_ticks, filter_ticks, jam_ticks;
+  long slip_ticks, filter_ticks, jam_ticks, flights;
   double slide;                /* path length of the stance foot's slide [m] */
+  double flight_time, max_lift; /* the stance foot in the air: time [s], height [m] */
 } rabbit_walk_stats;
 
 /* What a walker knows before it moves (as MuJoCo's mjModel): the validated configuration
@@ -96,9 +97,13 @@ typedef struct {
   int holding;                 /* u_hold != 0 this tick */
   /* ---- the stance contact (rabbit_walk_slip.c) */
   int slide_dir;               /* 0: stuck; +-1: the stance foot slides forward / backward */
+  int flight;                  /* 1: the stance foot is in the air (slide_dir 0) */
+  int contact_event;           /* the event rabbit_wi_contact_event found (RABBIT_WI_EV_*) */
+  double airborne;             /* time since the stance foot last lifted off [s] */
   int jammed;                  /* the cone is violated and the foot stays (till the tick ends) */
   int slip_events;             /* contact events in this tick */
-  double foot[2];              /* x_f since the step began [m], dx_f [m/s] */
+  double foot[4];              /* (x_f, dx_f, y_f, dy_f): the stance foot's position since the
+                                * step began [m] and velocity [m/s] (y_f > 0 only in flight) */
   double tau_seen[RABBIT_NU];  /* the disturbance of the monitor's reaction */
 } rabbit_walk_data;
 

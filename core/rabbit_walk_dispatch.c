@@ -68,6 +68,8 @@ static void bind_plant(rabbit_walk_model* m) {
   m->fn[RABBIT_WALK_FN_MOMENTUM_RATE] = rabbit_momentum_rate_free;
   m->fn[RABBIT_WALK_FN_SLIDING_DYNAMICS] = rabbit_sliding_dynamics;
   m->fn[RABBIT_WALK_FN_SLIDING_IMPACT] = rabbit_sliding_impact_map;
+  m->fn[RABBIT_WALK_FN_FLIGHT_DYNAMICS] = rabbit_flight_dynamics;
+  m->fn[RABBIT_WALK_FN_FOOT_INERTIA] = rabbit_foot_inverse_inertia;
 }
 
 int rabbit_wi_bind(rabbit_walk_model* m, int M) {
@@ -122,6 +124,8 @@ static const int counter_of[RABBIT_WALK_N_FN] = {
     12, /* MOMENTUM_RATE */
     11, /* SLIDING_DYNAMICS */
     10, /* SLIDING_IMPACT */
+    11, /* FLIGHT_DYNAMICS */
+    10, /* FOOT_INERTIA: the landing impact */
 };
 
 /* Arrays, not pointers: the table stays read-only data (no relocations). */

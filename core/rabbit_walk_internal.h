@@ -17,6 +17,8 @@
  *                            contact-constrained torques (rabbit_torque_filter.h)
  *   rabbit_walk_slip.c       the stance contact: the stick-slip judge, the sliding plant,
  *                            one tick's integration segment in the contact's mode
+ *   rabbit_walk_flight.c     the stance foot in the air: the free robot, its monitor,
+ *                            the lift-off test and the landing impact
  *   rabbit_walk_config.c     configuration: defaults, validation, field tables, names
  *   rabbit_walk_scenario.c   the scenario driver (public API only): demand schedule and
  *                            disturbance pulses through the live inputs
@@ -170,6 +172,9 @@ void rabbit_wi_low_level_impact(rabbit_walk* w);
 int rabbit_wi_low_level_after_impact(rabbit_walk* w, double* x);
 
 /* ---- rabbit_walk_slip.c */
+#define RABBIT_WI_FOOT 4 /* the stance foot's state (x_f, dx_f, y_f, dy_f), data.foot */
+/* The contact events of a segment (data.contact_event). */
+enum { RABBIT_WI_EV_CONE = 1, RABBIT_WI_EV_STOP, RABBIT_WI_EV_LIFT, RABBIT_WI_EV_LAND };
 /* The stick-slip judge is on: contact SLIP, mu > 0 and a plant that can slide. */
 int rabbit_wi_slip_mode(const rabbit_walk* w);
 /* Integrate the plant over h from (x, foot = (x_f, dx_f)) in the contact's current mode
@@ -188,10 +193,29 @@ int rabbit_wi_contact_event(rabbit_walk* w, const double* foot1, const rabbit_wa
 /* At the contact event reached (data.x, foot, mon there): the mode switch (a slide stops,
  * or the stuck foot starts to slide), the monitor of the new mode. */
 int rabbit_wi_contact_switch(rabbit_walk* w);
-/* The segment's end reached: the foot's state foot1, the slide's path length counted. */
-void rabbit_wi_contact_advance(rabbit_walk* w, const double* foot1);
+/* The segment's end reached, h after its start: the foot's state foot1, the slide's path
+ * length (a flight's horizontal travel included) and the time in the air counted. */
+void rabbit_wi_contact_advance(rabbit_walk* w, const double* foot1, double h);
 /* A step begins on a new stance foot: at rest, stuck. */
 void rabbit_wi_contact_new_step(rabbit_walk* w);
+
+/* ---- rabbit_walk_flight.c */
+/* The plant can lift its stance foot (its flight functions are bound). */
+int rabbit_wi_can_fly(const rabbit_walk* w);
+/* The free stance foot's upward acceleration at x (the plant's torque and data.tau). */
+int rabbit_wi_lift_acceleration(rabbit_walk* w, const double* x, double* ddy_f);
+/* RK4 over h of the robot with the stance foot in the air, from (x, foot): x1, foot1, beta1
+ * (may be NULL) and the monitor m1 at the end (may be NULL). */
+int rabbit_wi_flight_step(rabbit_walk* w, const double* x, const double* foot, double h,
+                          double* x1, double* foot1, double* beta1, rabbit_walk_monitor* m1);
+/* The monitor at x in flight: no reaction, heights above the ground. */
+int rabbit_wi_observe_flight(rabbit_walk* w, const double* x, const double* foot,
+                             const double* beta, const double* dbeta, rabbit_walk_monitor* m);
+/* The landing impact at (x, foot), y_f = 0: dq and the foot's velocity after it, in place;
+ * *slide_dir the slide it goes on with (0: the foot stops), *jammed 1 where the impulse
+ * left the cone and no slide holds through the impact; the impulse (P_x, P_y) [N s]. */
+int rabbit_wi_landing(rabbit_walk* w, double* x, double* foot, int* slide_dir, int* jammed,
+                      double* impulse);
 
 /* ---- rabbit_walk_config.c */
 int rabbit_wi_check_config(rabbit_walk* w);

@@ -84,6 +84,9 @@ static void plant_record(const rabbit_walk* w, double t_imp, double length,
   r->slide = d->stats.slide;
   r->slide_net = d->foot[0];
   r->jam_ticks = (double)d->stats.jam_ticks;
+  r->flights = (double)d->stats.flights;
+  r->flight_time = d->stats.flight_time;
+  r->max_lift = d->stats.max_lift;
 }
 
 /* Close the step at t_imp (the high level's part of r) and begin the next one. */
@@ -131,9 +134,9 @@ static void stop_at(rabbit_walk* w, double t, const double* x, const rabbit_walk
 
 /* The walker's state becomes (x, mon, beta, foot): the end of a segment. */
 static void advance(rabbit_walk* w, const double* x, const rabbit_walk_monitor* m,
-                    const double* beta, const double* foot) {
+                    const double* beta, const double* foot, double h) {
   rabbit_walk_data* d = &w->data;
-  rabbit_wi_contact_advance(w, foot);
+  rabbit_wi_contact_advance(w, foot, h);
   memcpy(d->x, x, sizeof d->x);
   d->mon = *m;
   memcpy(d->beta, beta, sizeof d->beta);
@@ -145,14 +148,14 @@ static void advance(rabbit_walk* w, const double* x, const rabbit_walk_monitor* 
 static int tick_impact(rabbit_walk* w, double t_imp, double s, long n_steps, int* stop,
                        int* closed, int* hit, rabbit_walk_step* r) {
   rabbit_walk_data* d = &w->data;
-  double xm[RABBIT_NX], beta_m[RABBIT_WALK_NB_MAX], xp[RABBIT_NX], foot_m[2];
+  double xm[RABBIT_NX], beta_m[RABBIT_WALK_NB_MAX], xp[RABBIT_NX], foot_m[RABBIT_WI_FOOT];
   rabbit_walk_monitor mm, mp;
   int rc, slip;
   *hit = 0;
   if ((rc = rabbit_wi_segment(w, d->x, d->foot, s, xm, foot_m, beta_m, &mm)) != 0) return rc;
   if (!(mm.foot_p[0] > 0.0)) return 0; /* behind the stance foot: not an impact (a scuff) */
   *hit = 1;
-  rabbit_wi_contact_advance(w, foot_m);
+  rabbit_wi_contact_advance(w, foot_m, s);
   rabbit_wi_stats_add(w, xm + 10, &mm);
   if (rabbit_wi_stance_slip(w, &mm, t_imp, "just before the impact") ||
       rabbit_wi_slid_too_far(w, t_imp)) {
@@ -174,7 +177,7 @@ static int tick_impact(rabbit_walk* w, double t_imp, double s, long n_steps, int
     *stop = 1;
     return 0;
   }
-  advance(w, xp, &mp, beta_m, d->foot);
+  advance(w, xp, &mp, beta_m, d->foot, 0.0);
   return rabbit_wi_contact_stick(w);
 }
 
@@ -185,7 +188,7 @@ static int tick_impact(rabbit_walk* w, double t_imp, double s, long n_steps, int
 static int tick(rabbit_walk* w, double h, long n_steps, int* stop, int* closed,
                 rabbit_walk_step* r) {
   rabbit_walk_data* d = &w->data;
-  double x1[RABBIT_NX], beta1[RABBIT_WALK_NB_MAX], foot1[2], s, s_c, done = 0.0;
+  double x1[RABBIT_NX], beta1[RABBIT_WALK_NB_MAX], foot1[RABBIT_WI_FOOT], s, s_c, done = 0.0;
   const double t0 = d->t;
   rabbit_walk_monitor m1;
   int rc, hit = 0, found, impacted = 0;
@@ -211,12 +214,12 @@ static int tick(rabbit_walk* w, double h, long n_steps, int* stop, int* closed,
       }
     }
     if (!found) {
-      advance(w, x1, &m1, beta1, foot1);
+      advance(w, x1, &m1, beta1, foot1, h - done);
       return 0;
     }
     rc = rabbit_wi_segment(w, d->x, d->foot, s_c, x1, foot1, beta1, &m1);
     if (rc != 0) return rc;
-    advance(w, x1, &m1, beta1, foot1); /* to the contact event, then the mode switch */
+    advance(w, x1, &m1, beta1, foot1, s_c); /* to the contact event, then the mode switch */
     done += s_c;
     if ((rc = rabbit_wi_contact_switch(w)) != 0) return rc;
   }

@@ -178,20 +178,31 @@ int rabbit_wi_observe(rabbit_walk* w, const double* x, const double* beta, const
   return observe_plant(w, x, m);
 }
 
-/* The plant's sliding functions (contact SLIP): the plant's own, else this library's for
- * the own or the parametric plant; NULL for another library's plant that has none. */
+/* A pair of the plant's contact functions (contact SLIP) into slots a, b: the plant's own,
+ * else this library's (own: own_a, own_b; parametric: par_a, par_b); NULL for another
+ * library's plant that has none, and both NULL unless both are there. */
+static void set_pair(rabbit_walk_model* m, int a, int b, rabbit_walk_fn pa, rabbit_walk_fn pb,
+                     int par, int other, rabbit_walk_fn own_a, rabbit_walk_fn own_b,
+                     rabbit_walk_fn par_a, rabbit_walk_fn par_b) {
+  rabbit_walk_fn fa = par ? par_a : other ? NULL : own_a;
+  rabbit_walk_fn fb = par ? par_b : other ? NULL : own_b;
+  if (other && pa) fa = pa;
+  if (other && pb) fb = pb;
+  m->fn[a] = fa && fb ? fa : NULL;
+  m->fn[b] = fa && fb ? fb : NULL;
+}
+
+/* The plant's sliding and flight functions (contact SLIP). */
 static void set_sliding(rabbit_walk_model* m, const rabbit_walk_plant* plant, int par, int other) {
-  rabbit_walk_fn dyn = rabbit_sliding_dynamics, imp = rabbit_sliding_impact_map;
-  if (par) {
-    dyn = rabbit_plant_sliding_dynamics;
-    imp = rabbit_plant_sliding_impact_map;
-  } else if (other) {
-    dyn = imp = NULL;
-  }
-  if (other && plant->sliding_dynamics) dyn = plant->sliding_dynamics;
-  if (other && plant->sliding_impact_map) imp = plant->sliding_impact_map;
-  m->fn[RABBIT_WALK_FN_SLIDING_DYNAMICS] = dyn && imp ? dyn : NULL;
-  m->fn[RABBIT_WALK_FN_SLIDING_IMPACT] = dyn && imp ? imp : NULL;
+  const int p = plant != NULL;
+  set_pair(m, RABBIT_WALK_FN_SLIDING_DYNAMICS, RABBIT_WALK_FN_SLIDING_IMPACT,
+           p ? plant->sliding_dynamics : NULL, p ? plant->sliding_impact_map : NULL, par, other,
+           rabbit_sliding_dynamics, rabbit_sliding_impact_map, rabbit_plant_sliding_dynamics,
+           rabbit_plant_sliding_impact_map);
+  set_pair(m, RABBIT_WALK_FN_FLIGHT_DYNAMICS, RABBIT_WALK_FN_FOOT_INERTIA,
+           p ? plant->flight_dynamics : NULL, p ? plant->foot_inverse_inertia : NULL, par, other,
+           rabbit_flight_dynamics, rabbit_foot_inverse_inertia, rabbit_plant_flight_dynamics,
+           rabbit_plant_foot_inverse_inertia);
 }
 
 void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant) {
@@ -200,10 +211,10 @@ void rabbit_walk_set_plant(rabbit_walk* w, const rabbit_walk_plant* plant) {
   const int other = plant != NULL && (plant->forward_dynamics != NULL || par);
   const rabbit_walk_plant own = {rabbit_forward_dynamics, rabbit_stance_force,
                                  rabbit_swing_foot,       rabbit_kinematics,
-                                 rabbit_impact_map,       NULL, NULL, NULL};
+                                 rabbit_impact_map,       NULL, NULL, NULL, NULL, NULL};
   const rabbit_walk_plant param = {rabbit_plant_forward_dynamics, rabbit_plant_stance_force,
                                    rabbit_plant_swing_foot,       rabbit_plant_kinematics,
-                                   rabbit_plant_impact_map,       NULL, NULL, NULL};
+                                   rabbit_plant_impact_map,       NULL, NULL, NULL, NULL, NULL};
   const rabbit_walk_plant* dflt = par ? &param : &own; /* for the NULL members */
   const rabbit_walk_plant* p = other ? plant : &own;
   m->has_plant = other;
@@ -224,14 +235,15 @@ int rabbit_wi_impact_map(rabbit_walk* w, const double* xm, const double* beta,
                          const double* dbeta, double* x_plus, double* impulse, double* liftoff) {
   const double** arg = w->work.arg;
   double** res = w->work.res;
-  const double dx_f = w->data.foot[1]; /* 0 unless the stance foot slides */
-  const int sliding = dx_f != 0.0 && w->model.fn[RABBIT_WALK_FN_SLIDING_IMPACT] != NULL;
+  const double v_f[2] = {w->data.foot[1], w->data.foot[3]}; /* 0 unless it slides or flies */
+  const int sliding = (v_f[0] != 0.0 || v_f[1] != 0.0) &&
+                      w->model.fn[RABBIT_WALK_FN_SLIDING_IMPACT] != NULL;
   int rc;
   arg[RABBIT_PLANT_IMPACT_MAP_ARG_Q] = xm;
   arg[RABBIT_PLANT_IMPACT_MAP_ARG_DQ] = xm + 5;
   arg[RABBIT_PLANT_IMPACT_MAP_ARG_PARAMS] = w->model.plant_params; /* else unused */
   if (sliding) {
-    arg[RABBIT_PLANT_SLIDING_IMPACT_MAP_ARG_DX_F] = &dx_f;
+    arg[RABBIT_PLANT_SLIDING_IMPACT_MAP_ARG_V_F] = v_f;
     arg[RABBIT_PLANT_SLIDING_IMPACT_MAP_ARG_PARAMS] = w->model.plant_params;
   }
   rabbit_wi_clear_res(w, RABBIT_PLANT_IMPACT_MAP_N_OUT);
@@ -248,7 +260,7 @@ int rabbit_wi_impact_map(rabbit_walk* w, const double* xm, const double* beta,
 }
 
 static int foot_height(rabbit_walk* w, const double* x, double s, double* g) {
-  double xs[RABBIT_NX], foot[2];
+  double xs[RABBIT_NX], foot[RABBIT_WI_FOOT];
   rabbit_walk_monitor m;
   int rc = rabbit_wi_segment(w, x, w->data.foot, s, xs, foot, NULL, &m);
   *g = m.foot_p[1];

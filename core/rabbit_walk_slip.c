@@ -17,7 +17,17 @@
  * of mu F_y - |F_x| on the stuck motion, its end the zero of s dx_f on the sliding motion
  * (Brent's method on the same integrators). A step ends on a new stance foot at rest; an
  * impact while sliding uses rabbit_sliding_impact_map. The path length int |dx_f| dt of one
- * stance over cfg.max_slip is a fall "slip". */
+ * stance over cfg.max_slip is a fall "slip".
+ *
+ * Lift-off (rabbit_walk_flight.c): where the stuck reaction has F_y <= 0, or the slide's F_n
+ * comes out <= 0 (at its onset, or at a zero of F_n on the sliding motion), the foot lifts
+ * if the free robot accelerates it upward (else it jams, and the fall check judges F_y). In
+ * the air until y_f returns to 0 (a zero of y_f on the flight's motion), then the landing
+ * impact and the stick rule. The mode machine:
+ *
+ *   stuck --(cone margin 0: stick rule)--> sliding --(dx_f 0: stick rule)--> stuck
+ *   stuck --(F_y <= 0, lift-off)--> flight <--(F_n 0)-- sliding
+ *   flight --(y_f 0: landing impact)--> stuck (then the stick rule) or sliding */
 #include "rabbit_walk_internal.h"
 
 #define SLIP_EVENTS_MAX 8 /* contact events in one tick; beyond: the foot jams till its end */
@@ -104,15 +114,19 @@ static int slide_step(rabbit_walk* w, const double* x, const double* foot, doubl
 int rabbit_wi_segment(rabbit_walk* w, const double* x, const double* foot, double h,
                       double* x1, double* foot1, double* beta1, rabbit_walk_monitor* m1) {
   const rabbit_walk_data* d = &w->data;
-  if (d->slide_dir != 0) return slide_step(w, x, foot, h, x1, foot1, beta1, m1);
-  foot1[0] = foot[0];
-  foot1[1] = foot[1];
+  if (d->flight) return rabbit_wi_flight_step(w, x, foot, h, x1, foot1, beta1, m1);
+  if (d->slide_dir != 0) {
+    foot1[2] = foot1[3] = 0.0;
+    return slide_step(w, x, foot, h, x1, foot1, beta1, m1);
+  }
+  memcpy(foot1, foot, RABBIT_WI_FOOT * sizeof(double));
   return rabbit_wi_integrate(w, x, d->beta, d->dbeta, h, x1, beta1, m1);
 }
 
 /* The monitor at the walker's state in the contact's mode. */
 static int observe_mode(rabbit_walk* w) {
   rabbit_walk_data* d = &w->data;
+  if (d->flight) return rabbit_wi_observe_flight(w, d->x, d->foot, d->beta, d->dbeta, &d->mon);
   if (d->slide_dir != 0) return observe_sliding(w, d->x, d->beta, d->dbeta, &d->mon);
   return rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon);
 }
@@ -122,31 +136,52 @@ static void jam(rabbit_walk* w, int count) {
   w->data.jammed = 1;
 }
 
+/* The foot leaves the ground at the walker's state if the free robot accelerates it upward
+ * (forced: at a zero of the slide's F_n, where the free and the sliding foot accelerate
+ * alike and F_n goes negative): *lifted = 1, the flight begins (dx_f kept: 0 when stuck,
+ * the slide's speed). */
+static int take_off(rabbit_walk* w, int forced, int* lifted) {
+  rabbit_walk_data* d = &w->data;
+  double ddy = 1.0;
+  int rc;
+  *lifted = 0;
+  if (!rabbit_wi_can_fly(w)) return 0;
+  if (!forced && (rc = rabbit_wi_lift_acceleration(w, d->x, &ddy)) != 0) return rc;
+  if (!(ddy > 0.0)) return 0;
+  *lifted = 1;
+  d->flight = 1;
+  d->slide_dir = 0;
+  d->foot[2] = d->foot[3] = 0.0;
+  d->airborne = 0.0;
+  d->stats.flights += 1;
+  return observe_mode(w);
+}
+
 /* The stick rule at the stuck state data.(x, mon); forced: at a located onset, where the
  * reaction is on the cone's border, slide whichever side of it the root fell. */
 static int stick_rule(rabbit_walk* w, int forced) {
   rabbit_walk_data* d = &w->data;
   const double mu = w->model.cfg.friction, fx = d->mon.grf[0], fy = d->mon.grf[1];
   double F[2], kn;
-  int dir, rc;
-  if (!(fy > 0.0)) {
-    jam(w, 0); /* lift-off: the normal force's fall check judges it */
-    return 0;
-  }
-  if (!forced && fabs(fx) <= mu * fy) return 0;
+  int dir, lifted, rc;
+  if (fy > 0.0 && !forced && fabs(fx) <= mu * fy) return 0;
   if (++d->slip_events > SLIP_EVENTS_MAX) {
     jam(w, 1);
     return 0;
   }
+  if (!(fy > 0.0) && ((rc = take_off(w, 0, &lifted)) != 0 || lifted)) return rc; /* it pulls */
   dir = fx > 0.0 ? -1 : 1;
   if ((rc = sliding(w, d->x, dir * mu, NULL, NULL, F, &kn)) != 0) return rc;
-  if (!(kn > 0.0 && F[1] > 0.0)) {
-    jam(w, 1); /* Painleve: no slide that keeps the foot on the ground */
+  if (kn > 0.0 && F[1] > 0.0) {
+    d->slide_dir = dir;
+    d->mon.grf[0] = F[0];
+    d->mon.grf[1] = F[1];
     return 0;
   }
-  d->slide_dir = dir;
-  d->mon.grf[0] = F[0];
-  d->mon.grf[1] = F[1];
+  if (fy > 0.0 && ((rc = take_off(w, 0, &lifted)) != 0 || lifted)) return rc; /* slide pulls */
+  /* Painleve (no slide that keeps the foot on the ground, counted), or a stuck foot that
+   * pulls and can neither lift nor slide: the normal force's fall check judges it */
+  jam(w, fy > 0.0);
   return 0;
 }
 
@@ -156,7 +191,7 @@ int rabbit_wi_contact_start(rabbit_walk* w) {
   d->jammed = 0;
   d->slip_events = 0;
   if (!rabbit_wi_slip_mode(w)) return 0;
-  if (d->slide_dir != 0 || memcmp(d->tau, d->tau_seen, sizeof d->tau) != 0) {
+  if (d->slide_dir != 0 || d->flight || memcmp(d->tau, d->tau_seen, sizeof d->tau) != 0) {
     memcpy(d->tau_seen, d->tau, sizeof d->tau);
     if ((rc = observe_mode(w)) != 0) return rc;
   }
@@ -164,13 +199,14 @@ int rabbit_wi_contact_start(rabbit_walk* w) {
 }
 
 int rabbit_wi_contact_stick(rabbit_walk* w) {
-  if (!rabbit_wi_slip_mode(w) || w->data.slide_dir != 0 || w->data.jammed) return 0;
+  const rabbit_walk_data* d = &w->data;
+  if (!rabbit_wi_slip_mode(w) || d->slide_dir != 0 || d->flight || d->jammed) return 0;
   return stick_rule(w, 0);
 }
 
 /* The event functions of the segment from x (data.foot, data.slide_dir) at s. */
 static int cone_margin(rabbit_walk* w, const double* x, double s, double* g) {
-  double x1[RABBIT_NX], foot1[2];
+  double x1[RABBIT_NX], foot1[RABBIT_WI_FOOT];
   rabbit_walk_monitor m;
   const int rc = rabbit_wi_segment(w, x, w->data.foot, s, x1, foot1, NULL, &m);
   *g = w->model.cfg.friction * m.grf[1] - fabs(m.grf[0]);
@@ -178,52 +214,124 @@ static int cone_margin(rabbit_walk* w, const double* x, double s, double* g) {
 }
 
 static int slide_speed(rabbit_walk* w, const double* x, double s, double* g) {
-  double x1[RABBIT_NX], foot1[2];
+  double x1[RABBIT_NX], foot1[RABBIT_WI_FOOT];
   const int rc = rabbit_wi_segment(w, x, w->data.foot, s, x1, foot1, NULL, NULL);
   *g = (double)w->data.slide_dir * foot1[1];
   return rc;
 }
 
+static int normal_force(rabbit_walk* w, const double* x, double s, double* g) {
+  double x1[RABBIT_NX], foot1[RABBIT_WI_FOOT];
+  rabbit_walk_monitor m;
+  const int rc = rabbit_wi_segment(w, x, w->data.foot, s, x1, foot1, NULL, &m);
+  *g = m.grf[1];
+  return rc;
+}
+
+static int lift_height(rabbit_walk* w, const double* x, double s, double* g) {
+  double x1[RABBIT_NX], foot1[RABBIT_WI_FOOT];
+  const int rc = rabbit_wi_segment(w, x, w->data.foot, s, x1, foot1, NULL, NULL);
+  *g = foot1[2];
+  return rc;
+}
+
+/* The sliding foot's events: the slide stops (dx_f = 0) or lifts (F_n = 0), the earlier. */
+static int slide_event(rabbit_walk* w, const double* foot1, const rabbit_walk_monitor* m1,
+                       double left, int* found, double* s) {
+  rabbit_walk_data* d = &w->data;
+  const double g1 = (double)d->slide_dir * foot1[1];
+  double s_lift;
+  int rc;
+  if (g1 <= 0.0) { /* the g0 of the onset is 0: moving since */
+    const double g0 = fmax((double)d->slide_dir * d->foot[1], DBL_MIN);
+    if ((rc = rabbit_wi_brent(w, slide_speed, d->x, left, g0, g1, s)) != 0) return rc;
+    *found = RABBIT_WI_EV_STOP;
+  }
+  if (rabbit_wi_can_fly(w) && d->mon.grf[1] > 0.0 && !(m1->grf[1] > 0.0)) {
+    rc = rabbit_wi_brent(w, normal_force, d->x, left, d->mon.grf[1], m1->grf[1], &s_lift);
+    if (rc != 0) return rc;
+    if (!*found || s_lift < *s) {
+      *s = s_lift;
+      *found = RABBIT_WI_EV_LIFT;
+    }
+  }
+  return 0;
+}
+
 int rabbit_wi_contact_event(rabbit_walk* w, const double* foot1, const rabbit_walk_monitor* m1,
                             double left, int* found, double* s) {
-  const rabbit_walk_data* d = &w->data;
+  rabbit_walk_data* d = &w->data;
   const double mu = w->model.cfg.friction;
   double g0, g1;
+  int rc = 0;
   *found = 0;
-  if (!rabbit_wi_slip_mode(w) || d->jammed || !rabbit_wi_all_finite(foot1, 2)) return 0;
-  if (d->slide_dir != 0) {
-    g1 = (double)d->slide_dir * foot1[1];
-    if (g1 > 0.0) return 0;
-    g0 = fmax((double)d->slide_dir * d->foot[1], DBL_MIN); /* 0 at the onset: moving since */
-    *found = 1;
-    return rabbit_wi_brent(w, slide_speed, d->x, left, g0, g1, s);
+  if (!rabbit_wi_slip_mode(w) || d->jammed || !rabbit_wi_all_finite(foot1, RABBIT_WI_FOOT))
+    return 0;
+  if (d->flight) {
+    if (foot1[2] > 0.0) return 0;
+    *found = RABBIT_WI_EV_LAND; /* y_f is 0 at the lift-off: in the air since */
+    rc = rabbit_wi_brent(w, lift_height, d->x, left, fmax(d->foot[2], DBL_MIN), foot1[2], s);
+  } else if (d->slide_dir != 0) {
+    rc = slide_event(w, foot1, m1, left, found, s);
+  } else {
+    g0 = mu * d->mon.grf[1] - fabs(d->mon.grf[0]);
+    g1 = mu * m1->grf[1] - fabs(m1->grf[0]);
+    if (!(g0 >= 0.0 && g1 < 0.0)) return 0;
+    *found = RABBIT_WI_EV_CONE;
+    rc = rabbit_wi_brent(w, cone_margin, d->x, left, g0, g1, s);
   }
-  g0 = mu * d->mon.grf[1] - fabs(d->mon.grf[0]);
-  g1 = mu * m1->grf[1] - fabs(m1->grf[0]);
-  if (!(g0 >= 0.0 && g1 < 0.0)) return 0;
-  *found = 1;
-  return rabbit_wi_brent(w, cone_margin, d->x, left, g0, g1, s);
+  d->contact_event = *found;
+  return rc;
+}
+
+/* The stance foot lands (data at y_f = 0): the landing impact, then the new mode's monitor
+ * and, stuck, the stick rule. */
+static int land(rabbit_walk* w) {
+  rabbit_walk_data* d = &w->data;
+  double impulse[2];
+  int dir, jammed, rc;
+  if ((rc = rabbit_wi_landing(w, d->x, d->foot, &dir, &jammed, impulse)) != 0) return rc;
+  d->flight = 0;
+  d->slide_dir = dir;
+  if (jammed) jam(w, 1);
+  if ((rc = observe_mode(w)) != 0) return rc;
+  return dir == 0 && !jammed ? stick_rule(w, 0) : 0;
 }
 
 int rabbit_wi_contact_switch(rabbit_walk* w) {
   rabbit_walk_data* d = &w->data;
-  int rc;
-  if (d->slide_dir == 0) return stick_rule(w, 1);
+  int rc, lifted;
+  switch (d->contact_event) {
+    case RABBIT_WI_EV_CONE:
+      return stick_rule(w, 1);
+    case RABBIT_WI_EV_LAND:
+      return land(w);
+    case RABBIT_WI_EV_LIFT:
+      return take_off(w, 1, &lifted);
+    default:
+      break;
+  }
   d->foot[1] = 0.0; /* the slide stops: the stick rule on the stuck reaction */
   d->slide_dir = 0;
   if ((rc = rabbit_wi_observe(w, d->x, d->beta, d->dbeta, &d->mon)) != 0) return rc;
   return stick_rule(w, 0);
 }
 
-void rabbit_wi_contact_advance(rabbit_walk* w, const double* foot1) {
+void rabbit_wi_contact_advance(rabbit_walk* w, const double* foot1, double h) {
   rabbit_walk_data* d = &w->data;
   if (d->slide_dir != 0) d->stats.slide += (double)d->slide_dir * (foot1[0] - d->foot[0]);
-  d->foot[0] = foot1[0];
-  d->foot[1] = foot1[1];
+  if (d->flight) {
+    d->stats.slide += fabs(foot1[0] - d->foot[0]);
+    d->stats.flight_time += h;
+    d->stats.max_lift = fmax(d->stats.max_lift, foot1[2]);
+    d->airborne += h;
+  }
+  memcpy(d->foot, foot1, RABBIT_WI_FOOT * sizeof(double));
 }
 
 void rabbit_wi_contact_new_step(rabbit_walk* w) {
   rabbit_walk_data* d = &w->data;
-  d->foot[0] = d->foot[1] = 0.0;
+  memset(d->foot, 0, sizeof d->foot);
   d->slide_dir = 0;
+  d->flight = 0;
 }

@@ -88,6 +88,9 @@ def collect(sc: Scenario, g, knobs, run: WalkOutput, reachable: dict, wall: floa
                 "impact_slip": int(r["impact_slip"]),
                 "slide": float(r["slide"]),
                 "jam_ticks": int(r["jam_ticks"]),
+                "flights": int(r["flights"]),
+                "flight_time": float(r["flight_time"]),
+                "max_lift": float(r["max_lift"]),
             }
         )
         c = plant.get(rows[-1]["step"])

@@ -15,12 +15,14 @@ old stance foot lifting off, not a scuff."""
 LIFT_HEIGHT = 1e-3
 """[m] the stance foot this high above the floor has left it."""
 CONE_TOLERANCE = 1e-6
-MAX_UNLOADED = 0.01
+MAX_UNLOADED = 0.028
 """[s] contact "slip" and "report": the longest run of control ticks (after the strike window)
 in which the stance foot may carry no load at all before the run ends as a fall
 "normal_force" (with "strict" one such tick is a fall). A foot that leaves the floor by less
 than LIFT_HEIGHT and carries load again within this time has hopped, not fallen: MuJoCo's
-contact lands it, and the walker goes on from the measured state (docs/control.md)."""
+contact lands it, and the walker goes on from the measured state (docs/control.md). 28 ms is
+2 sqrt(2 LIFT_HEIGHT / g) = 28.6 ms, the time of a ballistic hop LIFT_HEIGHT high, rounded
+down; the rigid plant's flight judge is the same (the C core's max_flight, max_lift)."""
 """Relative slack on |F_t| <= mu F_n for MuJoCo's reported contact force."""
 NO_TORQUE_LIMIT = 1e9
 """[N m] the motors' ctrl range when the scenario turns the torque limit off."""

@@ -44,7 +44,7 @@ motors clamped at the torque limit), starts it at the walker's start state and w
   strike window and over the step, slip_ticks its slips). The stance foot must carry
   load: more than `LIFT_HEIGHT` above the floor is a fall "normal_force"; so is no force on
   it during a whole tick outside the strike window with "strict", and during more than
-  `MAX_UNLOADED` (10 ms) of ticks in a row with "slip" and "report": a shorter hop lower
+  `MAX_UNLOADED` (28 ms) of ticks in a row with "slip" and "report": a shorter hop lower
   than LIFT_HEIGHT lands again (`contact[i]["unloaded_ticks"]`, `["longest_unloaded"]`
   count such ticks). The swing foot touching the floor
   behind the stance foot (or at it) later than `LIFTOFF_GRACE` after the step start is a

@@ -81,6 +81,13 @@ STEPS: dict[str, Column] = {
         "ticks with the cone violated and no unique slide (Painleve: the foot jams)",
         integer=True,
     ),
+    "flights": Column(
+        "-",
+        "times the stance foot lifted off and flew (rigid plant, contact = slip; else 0)",
+        integer=True,
+    ),
+    "flight_time": Column("s", "time the stance foot was in the air in the step"),
+    "max_lift": Column("m", "the stance foot's highest point above the ground in the step"),
 }
 """steps.csv, one row per completed step, in column order."""
 

@@ -136,6 +136,9 @@ def summarize(res: RunResults) -> dict:
         "slide_total": float(sum(r.get("slide", 0.0) for r in rows)),
         "slide_worst": max((r.get("slide", 0.0) for r in rows), default=0.0),
         "jam_ticks": int(sum(r.get("jam_ticks", 0) for r in rows)),
+        "flights": int(sum(r.get("flights", 0) for r in rows)),
+        "flight_time_worst": max((r.get("flight_time", 0.0) for r in rows), default=0.0),
+        "max_lift": max((r.get("max_lift", 0.0) for r in rows), default=0.0),
         "min_normal_force": min((r["min_normal_force"] for r in rows), default=math.nan),
         "max_friction_ratio": max((r["max_friction_ratio"] for r in rows), default=math.nan),
         "saturated_steps": int(sat.sum()),
@@ -206,7 +209,13 @@ def format_summary(summary: dict) -> str:
             f"{1e3 * summary['slide_worst']:.2f} mm in one step ({slips} ticks sliding or "
             f"jammed, {summary.get('jam_ticks', 0)} jammed; slip mode)"
         )
-    elif (slips or impact_slips) and mode not in ("strict", "slip"):  # the slip is the fall
+    if mode == "slip" and summary.get("flights", 0):
+        lines.append(
+            f"stance foot lifted off {summary['flights']} times: at most "
+            f"{1e3 * summary['flight_time_worst']:.1f} ms in the air in one step, "
+            f"{1e3 * summary['max_lift']:.3f} mm up (hops: it landed each time)"
+        )
+    if mode != "slip" and (slips or impact_slips) and mode != "strict":  # the slip is the fall
         lines.append(
             f"friction cone violated in {slips} ticks and at {impact_slips} impacts ({mode} mode)"
         )

@@ -27,8 +27,14 @@ PLANT_FUNCTIONS = (
 PLANT_PARAM_FUNCTIONS = tuple(n.replace("rabbit_", "rabbit_plant_", 1) for n in PLANT_FUNCTIONS)
 """The parametric plant functions (link parameters as the last input), in the same order."""
 
-PLANT_SLIDING_FUNCTIONS = ("rabbit_sliding_dynamics", "rabbit_sliding_impact_map")
-"""The members of rabbit_walk_plant after params: the stance foot sliding (contact "slip")."""
+PLANT_SLIDING_FUNCTIONS = (
+    "rabbit_sliding_dynamics",
+    "rabbit_sliding_impact_map",
+    "rabbit_flight_dynamics",
+    "rabbit_foot_inverse_inertia",
+)
+"""The members of rabbit_walk_plant after params: the stance foot sliding and in the air
+(contact "slip")."""
 
 PLANT_PARAM_SLIDING_FUNCTIONS = tuple(
     n.replace("rabbit_", "rabbit_plant_", 1) for n in PLANT_SLIDING_FUNCTIONS

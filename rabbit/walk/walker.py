@@ -34,11 +34,11 @@ from .data import Command, Fall, Hook, Tick, WalkOutput
 
 
 def _plant_struct(lib, functions, params, sliding) -> ctypes.Array:
-    """A rabbit_walk_plant: the five functions of `lib`, params (an address or None), the two
-    sliding functions."""
+    """A rabbit_walk_plant: the five functions of `lib`, params (an address or None), the four
+    contact functions (sliding, in the air)."""
     address = [ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in functions]
     slide = [ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in sliding]
-    return (ctypes.c_void_p * 8)(*address, params, *slide)
+    return (ctypes.c_void_p * (len(address) + 1 + len(slide)))(*address, params, *slide)
 
 
 def _copy(driver: ScenarioDriver) -> ScenarioDriver:

@@ -25,7 +25,7 @@ from control_support import pace_walker
 mujoco = pytest.importorskip("mujoco")
 
 from rabbit.gait import load_gait  # noqa: E402
-from rabbit.mujoco.limits import MAX_UNLOADED  # noqa: E402
+from rabbit.mujoco.limits import LIFT_HEIGHT, MAX_UNLOADED  # noqa: E402
 from rabbit.mujoco.plant import SLIP_SPEED, run_mujoco  # noqa: E402
 from rabbit.mujoco.plant_output import MujocoOutput  # noqa: E402
 from rabbit.scenario import Plant, ScenarioError, load_scenario  # noqa: E402
@@ -104,9 +104,9 @@ def test_rigid_stick_slip_and_mujoco_agree_on_a_sliding_stance(family, mu):
     stick-slip judge (rigid Coulomb contact) and MuJoCo's soft contact agree on when the
     foot starts to slide (|dx_f| past SLIP_SPEED) to 2 ms (measured: 1 ms or less) and end
     the walk the same way; MuJoCo's foot sphere unloads a little sooner than the rigid
-    foot's F_n crosses zero, within 15 ms (measured 2-9 ms). MuJoCo's run ends when its foot
-    has carried no load for more than MAX_UNLOADED in a row, so the unloading began
-    MAX_UNLOADED (10 ticks) before that fall."""
+    foot's F_n crosses zero. Then the foot lifts on both: the rigid plant's flight and
+    MuJoCo's free foot rise past LIFT_HEIGHT (1 mm) within 5 ms of each other (measured: 0
+    and 2 ms), before MAX_UNLOADED has passed, and that ends both runs."""
     rigid = _walker(family, friction=mu).run(3)
     foot = rigid.samples["stance_foot"]
     moving = np.flatnonzero(np.abs(foot[:, 1]) > SLIP_SPEED)
@@ -121,9 +121,11 @@ def test_rigid_stick_slip_and_mujoco_agree_on_a_sliding_stance(family, mu):
     assert rigid.fall is not None and out.fall is not None
     assert rigid.fall.cause == out.fall.cause == "normal_force"
     assert rigid.fall.step == out.fall.step == 0
-    assert out.fall.detail.startswith("no load on the stance foot"), out.fall
-    t_unload = out.fall.time - MAX_UNLOADED
-    assert 0.0 <= rigid.fall.time - t_unload <= 15e-3
+    assert out.fall.detail.startswith("the stance foot left the floor"), out.fall
+    assert rigid.fall.detail.startswith("the stance foot lifted off"), rigid.fall
+    lifted = float(rigid.fall.detail.split(", ")[1].split(" mm up")[0]) * 1e-3
+    assert lifted > LIFT_HEIGHT and rigid.fall.time - t_slide < MAX_UNLOADED
+    assert abs(out.fall.time - rigid.fall.time) <= 5e-3
 
 
 def test_engine_in_a_scenario_file(tmp_path):

@@ -415,9 +415,10 @@ def test_painleve_on_the_family_orbit(fns):
 
 
 def test_sliding_impact_map(model):
-    """rabbit_sliding_impact_map: at dx_f = 0 it is rabbit_impact_map; with the old stance
-    foot sliding, the impulse is the change of linear momentum and the angular momentum
-    about the impact point is kept, with every pre-impact velocity dx_f faster (numpy)."""
+    """rabbit_sliding_impact_map: at v_f = 0 it is rabbit_impact_map; with the old stance
+    foot moving at v_f (sliding, or in the air), the impulse is the change of linear momentum
+    and the angular momentum about the impact point is kept, with every pre-impact velocity
+    v_f faster (numpy)."""
     from test_impact import post_impact_link_states, pre_impact_states
 
     from rabbit.model import ImpactResult
@@ -429,13 +430,13 @@ def test_sliding_impact_map(model):
     worst = 0.0
     for q, dq in pre_impact_states(model):
         plain = model.impact_map(q, dq)
-        at_rest = f(q, dq, np.zeros(1))
+        at_rest = f(q, dq, np.zeros(2))
         for a, b in zip(at_rest, (plain.q_plus, plain.dq_plus, plain.impulse,
                                   plain.liftoff_velocity)):  # fmt: skip
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
-        dxf = rng.uniform(-0.5, 0.5)
-        result = ImpactResult(*f(q, dq, np.array([dxf])))
-        r, v_minus = link_states(p, q, dq, base_velocity=(dxf, 0.0))
+        dxf, dyf = rng.uniform(-0.5, 0.5), rng.choice([0.0, rng.uniform(-0.2, 0.2)])
+        result = ImpactResult(*f(q, dq, np.array([dxf, dyf])))
+        r, v_minus = link_states(p, q, dq, base_velocity=(dxf, dyf))
         r_plus, v_plus, dq_post = post_impact_link_states(model, q, result)
         scale = max(1.0, np.abs(m @ v_minus).max())
         worst = max(worst, np.abs(result.impulse - m @ (v_plus - v_minus)).max() / scale)

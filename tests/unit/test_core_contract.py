@@ -20,6 +20,7 @@ from conftest import requires_gcc
 from rabbit import walk_config
 from rabbit._library import load_library
 from rabbit.gait import Limits
+from rabbit.mujoco.limits import LIFT_HEIGHT, MAX_UNLOADED
 from rabbit.results import REACH_TOL
 from rabbit.scenario import Critic, Demand, Disturbance, HighLevel, LowLevel, Plant
 from rabbit.sim.options import FLBSGains, HybridOptions
@@ -201,11 +202,13 @@ def test_the_c_core_and_a_scenario_turn_on_what_hybrid_options_leaves_off(c_conf
 def test_python_constants_are_the_c_defaults(c_config):
     assert c_config["reach_tol"] == REACH_TOL  # the summary's "demand inside the range"
     assert _same(c_config["limits"], Limits().as_array())  # the validity verdict's limits
+    # the rigid plant's flight judge is MuJoCo's hop judge (rabbit.mujoco.limits)
+    assert c_config["max_flight"] == MAX_UNLOADED and c_config["max_lift"] == LIFT_HEIGHT
 
 
 def test_every_c_config_field_has_one_home(c_config):
     tied = {c for c, _ in TABLES.values()} | set(HYBRID.values()) | HYBRID_OFF
-    tied |= {"knob_scales", "gains", "reach_tol", "limits"}
+    tied |= {"knob_scales", "gains", "reach_tol", "limits", "max_flight", "max_lift"}
     tied |= {"saturation_tol", "reference_tau", "shaping_delay"}  # C only: Python never sets them
     untied = set(c_config.layout.fields) - tied - CALLER_SUPPLIED
     assert not untied, f"C config fields with no Python default tied to them: {sorted(untied)}"

@@ -30,6 +30,8 @@ FUNCTIONS = (
     "impact_map",
     "sliding_dynamics",
     "sliding_impact_map",
+    "flight_dynamics",
+    "foot_inverse_inertia",
 )
 OWN_TOL = {"impact_map": 1e-11, "sliding_impact_map": 1e-11}
 """Relative agreement with the plain functions at the model's own params: 1e-12, but the
@@ -55,7 +57,9 @@ def _inputs(name: str, rng) -> list[np.ndarray]:
             5 * rng.standard_normal(4),
             rng.uniform(-1.0, 1.0, 1),
         ],
-        "sliding_impact_map": [q, dq, rng.uniform(-0.5, 0.5, 1)],
+        "sliding_impact_map": [q, dq, rng.uniform(-0.5, 0.5, 2)],
+        "flight_dynamics": [q, dq, 20 * rng.standard_normal(4), 5 * rng.standard_normal(4)],
+        "foot_inverse_inertia": [q],
     }[name]
 
 
