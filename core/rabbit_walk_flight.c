@@ -105,8 +105,8 @@ static int foot_inertia(rabbit_walk* w, const double* q, double* Y, double* G) {
   return rabbit_wi_call(w, RABBIT_WALK_FN_FOOT_INERTIA);
 }
 
-int rabbit_wi_landing(rabbit_walk* w, double* x, double* foot, int* slide_dir, int* jammed,
-                      double* impulse) {
+int rabbit_wi_landing(rabbit_walk* w, double* x, double* foot, int may_slide, int* slide_dir,
+                      int* jammed, double* impulse) {
   const double mu = w->model.cfg.friction, vx = foot[1], vy = foot[3];
   double Y[10], G[4], P[2], det, vt;
   int i, s, rc;
@@ -116,7 +116,7 @@ int rabbit_wi_landing(rabbit_walk* w, double* x, double* foot, int* slide_dir, i
   P[1] = -(-G[1] * vx + G[0] * vy) / det;
   *slide_dir = 0;
   *jammed = 0;
-  if (!(P[1] > 0.0 && fabs(P[0]) <= mu * P[1])) {
+  if (may_slide && !(P[1] > 0.0 && fabs(P[0]) <= mu * P[1])) {
     s = vx > 0.0 ? 1 : vx < 0.0 ? -1 : (P[0] > 0.0 ? -1 : 1);
     const double kn = G[3] - mu * s * G[2];
     const double pn = kn > 0.0 ? -vy / kn : NAN;

@@ -213,9 +213,10 @@ int rabbit_wi_observe_flight(rabbit_walk* w, const double* x, const double* foot
                              const double* beta, const double* dbeta, rabbit_walk_monitor* m);
 /* The landing impact at (x, foot), y_f = 0: dq and the foot's velocity after it, in place;
  * *slide_dir the slide it goes on with (0: the foot stops), *jammed 1 where the impulse
- * left the cone and no slide holds through the impact; the impulse (P_x, P_y) [N s]. */
-int rabbit_wi_landing(rabbit_walk* w, double* x, double* foot, int* slide_dir, int* jammed,
-                      double* impulse);
+ * left the cone and no slide holds through the impact; the impulse (P_x, P_y) [N s].
+ * may_slide 0: the sticking impulse whatever the cone. */
+int rabbit_wi_landing(rabbit_walk* w, double* x, double* foot, int may_slide, int* slide_dir,
+                      int* jammed, double* impulse);
 
 /* ---- rabbit_walk_config.c */
 int rabbit_wi_check_config(rabbit_walk* w);

@@ -285,17 +285,33 @@ int rabbit_wi_contact_event(rabbit_walk* w, const double* foot1, const rabbit_wa
 }
 
 /* The stance foot lands (data at y_f = 0): the landing impact, then the new mode's monitor
- * and, stuck, the stick rule. */
+ * and, stuck, the stick rule. A sliding landing into a slide that would pull on the ground
+ * (F_n <= 0, near Painleve's case) lifts again if the free foot rises, else it lands stuck
+ * (the sticking impulse) and jams. */
 static int land(rabbit_walk* w) {
   rabbit_walk_data* d = &w->data;
-  double impulse[2];
-  int dir, jammed, rc;
-  if ((rc = rabbit_wi_landing(w, d->x, d->foot, &dir, &jammed, impulse)) != 0) return rc;
+  double impulse[2], x0[RABBIT_NX], foot0[RABBIT_WI_FOOT];
+  int dir, jammed, lifted, rc;
+  memcpy(x0, d->x, sizeof x0);
+  memcpy(foot0, d->foot, sizeof foot0);
+  if ((rc = rabbit_wi_landing(w, d->x, d->foot, 1, &dir, &jammed, impulse)) != 0) return rc;
   d->flight = 0;
   d->slide_dir = dir;
-  if (jammed) jam(w, 1);
   if ((rc = observe_mode(w)) != 0) return rc;
-  return dir == 0 && !jammed ? stick_rule(w, 0) : 0;
+  if (dir != 0 && !(d->mon.grf[1] > 0.0)) {
+    if ((rc = take_off(w, 0, &lifted)) != 0 || lifted) return rc;
+    memcpy(d->x, x0, sizeof x0);
+    memcpy(d->foot, foot0, sizeof foot0);
+    if ((rc = rabbit_wi_landing(w, d->x, d->foot, 0, &dir, &jammed, impulse)) != 0) return rc;
+    d->slide_dir = 0;
+    jammed = 1;
+    if ((rc = observe_mode(w)) != 0) return rc;
+  }
+  if (jammed) {
+    jam(w, 1);
+    return 0;
+  }
+  return dir == 0 ? stick_rule(w, 0) : 0;
 }
 
 int rabbit_wi_contact_switch(rabbit_walk* w) {
