@@ -126,9 +126,10 @@ def test_a_pulse_end_that_lifts_the_stance_foot_is_a_hop(phase):
     for one tick after the pulse ends the observer still subtracts it, and the stuck foot's
     reaction would pull. The rigid plant lifts the foot (both feet in the air), it skims
     below 0.3 mm for 10-28 ms (measured 16.2 and 16.8 ms) and lands again; the walk goes on.
-    Before the flight phase this was a fall normal_force (lift-off) in step 3; at 0.76 the
-    swing foot strikes while the stance foot is still in the air (the impact map with the
-    old stance foot moving)."""
+    Before the flight phase the pulse at 0.76 was a fall normal_force (lift-off) in step 3,
+    and the one at 0.64 walked with the foot jammed on the ground; at 0.76 the swing foot
+    strikes while the stance foot is still in the air (the impact map with the old stance
+    foot moving)."""
     from rabbit.mujoco.limits import LIFT_HEIGHT, MAX_UNLOADED
 
     out = closed_loop.walker(push.scenario(push.PushParams(), 100.0, phase)).run(10)
