@@ -140,12 +140,9 @@ typedef struct {
    * STRICT: the first cone violation is a fall "slip"; REPORT: violations are counted. */
   int contact;
   double max_slip;            /* SLIP: the longest slide of the stance foot in a stance [m] */
-  /* SLIP: where the stuck or sliding foot's reaction would pull (F_y < 0), the stance foot
-   * lifts: both feet fly (rabbit_flight_dynamics) until it lands again (a rigid landing
-   * impact, rabbit_foot_inverse_inertia). A fall "normal_force" when it stays in the air
-   * longer than max_flight or rises higher than max_lift: a hop, not a fall, within them. */
-  double max_flight;          /* SLIP: the longest flight of the stance foot [s] */
-  double max_lift;            /* SLIP: the highest the stance foot may rise [m] */
+  /* SLIP: where the foot would pull on the ground it lifts and lands again (a hop,
+   * rabbit_walk_flight.c); a fall "normal_force" past max_flight [s] or max_lift [m]. */
+  double max_flight, max_lift;
   /* Contact-constrained torques (rabbit_torque_filter.h): each tick the low level's torque
    * is replaced by the closest one with |u_i| <= torque_limit, stance F_n >= filter_normal_min
    * and |F_t| <= friction_margin * friction * F_n (the controller's model at the measured
@@ -310,9 +307,8 @@ typedef struct {
    * with params, or with no other member: this library's. NULL for another library's
    * plant: it cannot slide, and SLIP judges its contact as STRICT. */
   rabbit_walk_fn sliding_dynamics, sliding_impact_map;
-  /* The stance foot in the air (contact SLIP): rabbit_flight_dynamics and
-   * rabbit_foot_inverse_inertia of the plant's library, NULL as for the sliding pair; a
-   * plant without them cannot lift its stance foot (F_y < 0 stays a fall "normal_force"). */
+  /* The stance foot in the air: rabbit_flight_dynamics and rabbit_foot_inverse_inertia,
+   * NULL as for the sliding pair (a plant without them cannot lift its foot). */
   rabbit_walk_fn flight_dynamics, foot_inverse_inertia;
 } rabbit_walk_plant;
 
