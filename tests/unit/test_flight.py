@@ -19,6 +19,7 @@ from conftest import (
     random_velocity,
     relative_angles,
 )
+from scipy.integrate import simpson
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +76,7 @@ def test_flight_energy_balance_and_ballistic_momentum(model, fns, torques):
     xs = _rk4_flight(dynamics, x0, u, tau, dt, n)
     E = np.array([_energy(p, x) for x in xs])
     power = np.array([relative_angles(x[5:10]) for x in xs]) @ (u + tau)
-    work = dt / 3 * (power[0] + power[-1] + 4 * power[1:-1:2].sum() + 2 * power[2:-1:2].sum())
+    work = simpson(power, dx=dt)
     scale = max(1.0, np.abs(E).max())
     assert abs((E[-1] - E[0]) - work) <= 1e-9 * scale, (E[-1] - E[0], work)
     P0, P1 = _momentum(p, xs[0]), _momentum(p, xs[-1])
