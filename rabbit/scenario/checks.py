@@ -128,8 +128,6 @@ def _check_table(path, name, obj) -> None:
                     f"must be in (0, {ALPHA_MAX:g}] 1/s (the paper uses 0.3), got {value:g}; a "
                     "larger gain moves the knobs faster than the gait can follow",
                 )
-    if isinstance(obj, LowLevel) and obj.substeps > 16:
-        raise _err(path, "low_level.substeps", f"must be <= 16, got {obj.substeps}")
     if isinstance(obj, LowLevel) and obj.observer_gain * obj.dt > 1:
         raise _err(
             path,

@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import fields
 
+from rabbit_codegen.constants import N_SUBSTEPS_MAX
+
 from .tables import ScenarioError
 
 MAX_STEPS = 1_000_000
@@ -26,7 +28,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     # key: (low, high, unit and why)
     "steps": (1, MAX_STEPS, "steps"),
     "low_level.dt": (1e-5, 1e-2, "s (the integrator step; 1 ms in the paper)"),
-    "low_level.substeps": (1, 16, "substeps per tick"),
+    "low_level.substeps": (1, N_SUBSTEPS_MAX, "substeps per tick"),
     "low_level.eps": (1e-4, 1.0, "(the FLBS boundary-layer parameter)"),
     "high_level.update_period": (1e-4, 1.0, "s (the high level's period; 10 ms by default)"),
     "high_level.saturation_bisections": (0, 30, "bisections"),

@@ -299,7 +299,7 @@ def _cli(module: str, args: list[str], cwd: Path, timeout: float = 120):
     [
         (5, "[low_level]\ndt = 1e-9", "'low_level.dt': must be in [1e-05, 0.01] s"),
         (1000000000, "", "'steps': must be in [1, 1e+06] steps, got 1e+09"),
-        (5, "[low_level]\nsubsteps = 100", "'low_level.substeps': must be <= 16"),
+        (5, "[low_level]\nsubsteps = 100", "'low_level.substeps': must be in [1, 16]"),
         (5, "[high_level]\nsaturation_bisections = 1000", "saturation_bisections': must be in"),
         (5, "[high_level]\nupdate_period = 50.0", "'high_level.update_period': must be in"),
         (5, "[plant]\ntorque_limit = 1e7", "'plant.torque_limit': must be in [0, 10000]"),
