@@ -48,9 +48,10 @@ the 33-node Chebyshev version with the impact map in the AD graph; about 9,000 a
 operations, 0.3 ns each, of which the 110 sin/cos pairs take about 0.4 us.
 
 Machine independence. Every table is computed in 40-digit arithmetic (mpmath, pure-Python
-integers) from closed forms -- the nodes by Newton's method on P_n or from cos(pi j / N), the
-cumulative matrices from the three-term recurrences and the discrete orthogonality of the
-polynomials at the nodes -- and rounded once to double. No BLAS, LAPACK or vectorized
+integers; the Lobatto integration matrix in 256-bit fixed-point integers) from closed
+forms -- the nodes by Newton's method on P_n or from cos(pi j / N), the cumulative matrices
+from the three-term recurrences and the discrete orthogonality of the polynomials at the
+nodes -- and rounded once to double. No BLAS, LAPACK or vectorized
 transcendental (numpy's SIMD cos and power differ in the last bit between processors) is on
 the path, so the tables, and the C that embeds them, depend only on this file.
 """
@@ -60,6 +61,7 @@ from __future__ import annotations
 from fractions import Fraction
 from functools import cache
 from math import factorial
+from operator import mul
 
 import mpmath
 import numpy as np
@@ -94,17 +96,38 @@ def lobatto_nodes(N: int) -> np.ndarray:
         return _to_float([(1 - cosines[j]) / 2 for j in range(N + 1)])
 
 
-def _chebyshev_integral(T: list, m: int) -> mpmath.mpf:
-    """Q_m = int_{-1}^{x} T_m, from the values T[k] = T_k(x), k = 0..m+1:
+_FIXED_BITS = 256
+"""Fraction bits of the fixed-point integers integration_matrix is computed in."""
+
+
+def _fixed(x: mpmath.mpf) -> int:
+    """x in fixed point: the integer nearest x 2^_FIXED_BITS."""
+    return int(mpmath.nint(mpmath.ldexp(x, _FIXED_BITS)))
+
+
+def _round_div(a: int, b: int) -> int:
+    """a / b (b > 0) rounded to the nearest integer."""
+    return (2 * a + b) // (2 * b)
+
+
+@cache
+def _integral_constants(m: int) -> tuple[Fraction, int]:
+    """(Q_m(-1), 2 (m + 1) (m - 1)) of _chebyshev_integral, m >= 2."""
+    c = Fraction((-1) ** (m + 1), 2 * (m + 1)) - Fraction((-1) ** (m - 1), 2 * (m - 1))
+    return c, 2 * (m + 1) * (m - 1)
+
+
+def _chebyshev_integral(T: list[int], m: int) -> int:
+    """Q_m = int_{-1}^{x} T_m in fixed point, from the values T[k] = T_k(x), k = 0..m+1:
     Q_0 = T_1 + 1, Q_1 = (T_2 - 1)/4, Q_m = T_{m+1}/(2(m+1)) - T_{m-1}/(2(m-1)) - Q_m(-1)."""
+    one = 1 << _FIXED_BITS
     if m == 0:
-        return T[1] + 1
+        return T[1] + one
     if m == 1:
-        return (T[2] - 1) / 4
-    at_minus_one = mpmath.mpf((-1) ** (m + 1)) / (2 * (m + 1)) - mpmath.mpf((-1) ** (m - 1)) / (
-        2 * (m - 1)
-    )
-    return T[m + 1] / (2 * (m + 1)) - T[m - 1] / (2 * (m - 1)) - at_minus_one
+        return _round_div(T[2] - one, 4)
+    c, d = _integral_constants(m)
+    num = (T[m + 1] * (m - 1) - T[m - 1] * (m + 1)) * c.denominator - c.numerator * one * d
+    return _round_div(num, d * c.denominator)
 
 
 @cache
@@ -115,17 +138,21 @@ def integration_matrix(N: int) -> np.ndarray:
     f = sum_m a_m T_m, a_m = (2 / N) gamma_m sum_k eps_k f_k T_m(x_k) (gamma, eps = 1/2 at the
     ends, 1 inside), with T_m(x_j) = cos(pi m (N - j) / N); so
     S_jk = (1 / N) eps_k sum_m gamma_m T_m(x_k) Q_m(x_j) (ds = dx / 2).
+    The cosines are rounded once to _FIXED_BITS-bit fixed point, the rest is integer
+    arithmetic (each S_jk one correctly rounded division; 40-digit mpmath throughout gave
+    the same doubles at N = 1..80, 96, 128 and took 0.48 s at N = 64, this 0.07 s).
     """
     cosines, _ = _lobatto_mp(N)
     with mpmath.workdps(DIGITS):
-        T = [[cosines[(m * (N - j)) % (2 * N)] for m in range(N + 2)] for j in range(N + 1)]
-        Q = [[_chebyshev_integral(T[j], m) for m in range(N + 1)] for j in range(N + 1)]
-        half = mpmath.mpf(1) / 2
-        ends = [half if m in (0, N) else 1 for m in range(N + 1)]
-        TE = [[ends[m] * T[k][m] for m in range(N + 1)] for k in range(N + 1)]
-        S = [[ends[k] * mpmath.fdot(TE[k], Q[j]) / N for k in range(N + 1)] for j in range(N + 1)]
-    S[0] = [mpmath.mpf(0)] * (N + 1)
-    return _to_float(S)
+        C = [_fixed(c) for c in cosines]
+    T = [[C[(m * (N - j)) % (2 * N)] for m in range(N + 2)] for j in range(N + 1)]
+    Q = [[_chebyshev_integral(T[j], m) for m in range(N + 1)] for j in range(N + 1)]
+    # gamma_m, eps_k = 1/2 at the ends: the inner terms doubled, the divisor 2N (4N at an end k)
+    G = [[T[k][m] * (1 if m in (0, N) else 2) for m in range(N + 1)] for k in range(N + 1)]
+    den = [(N << (2 * _FIXED_BITS)) * (4 if k in (0, N) else 2) for k in range(N + 1)]
+    S = [[sum(map(mul, G[k], Q[j])) / den[k] for k in range(N + 1)] for j in range(N + 1)]
+    S[0] = [0.0] * (N + 1)
+    return np.array(S)
 
 
 def _legendre_values(x: mpmath.mpf, n: int) -> list:
