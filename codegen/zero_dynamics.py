@@ -75,7 +75,9 @@ class NodeFunctions:
     impact: ca.Function  # beta -> (delta2, step_length, impulse, liftoff, foot_vy, inv_err)
 
 
+@cache
 def node_functions(M: int, p: ModelParams) -> NodeFunctions:
+    """The node functions of degree M for model p, built once (0.05-0.08 s)."""
     s = ca.SX.sym("sigma")
     beta = ca.SX.sym("beta", 4, M + 1)
     zeta = ca.SX.sym("zeta")

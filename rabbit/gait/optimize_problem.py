@@ -79,6 +79,26 @@ class GaitProblem:
         self.beta_fn = ca.Function("beta", [z], [beta])
         self.speed_fn = ca.Function("speed", [z], [hzd["speed"]])
         self._solvers: dict[tuple, ca.Function] = {}
+        self._hessians: dict[str, ca.Function] = {}
+
+    def _hessian(self, kind: str) -> ca.Function:
+        """The exact Hessian of the Lagrangian (upper triangle) of the hard NLP ("hard") or
+        of the elastic one ("elastic"), each from one MX Hessian of the hard NLP, built
+        once (about 0.5 s): the slacks enter the elastic NLP linearly, so its Hessian is
+        the hard one's in z, zero elsewhere (CasADi built a second one for it)."""
+        if "hard" not in self._hessians:
+            x, p, f, g = (self.nlp[k] for k in "xpfg")
+            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
+            h = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])
+            self._hessians["hard"] = ca.Function("gait_hess", [x, p, lam_f, lam_g], [h])
+        if kind == "elastic" and kind not in self._hessians:
+            x, p = self.elastic["x"], self.elastic["p"]
+            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.nlp["g"].shape[0])
+            nz = self.nlp["x"].shape[0]
+            h = self._hessians["hard"](x[:nz], p[1:], lam_f, lam_g)
+            h = ca.diagcat(h, ca.MX(self.n_slack, self.n_slack))
+            self._hessians["elastic"] = ca.Function("gait_hess_e", [x, p, lam_f, lam_g], [h])
+        return self._hessians[kind]
 
     def violations(self, z: np.ndarray, speed: float) -> dict[str, float]:
         """Largest violation of each constraint group at z (diagnostics)."""
@@ -120,6 +140,8 @@ class GaitProblem:
                 opts.update(WARM_START)
             if expand:
                 opts["expand"] = True
+            else:
+                opts["hess_lag"] = self._hessian(kind)
             self._solvers[key] = ca.nlpsol(f"gait_{kind}", "ipopt", nlp, opts)
         return self._solvers[key]
 
