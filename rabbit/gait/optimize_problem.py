@@ -11,6 +11,7 @@ from rabbit_codegen.model_files import load_model_file
 from rabbit_codegen.quadrature import integration_matrix
 
 from .optimize_constraints import elastic_nlp, gait_rows, phase1_rows
+from .optimize_hessian import derivatives
 from .optimize_target import GaitTarget
 
 WARM_START = {
@@ -47,22 +48,14 @@ class GaitProblem:
         self.nodes = zero_dynamics.node_functions(M, self.p)
         z = ca.MX.sym("z", 5 + 4 * (M - 2))
         q_minus = z[:5]
-        interior = ca.reshape(z[5:], 4, M - 2)
         qs = ca.SX.sym("q", 5)
         ins = ca.SX.sym("i", 4, M - 2)
         self.invariant = ca.Function(
             "inv", [qs, ins], [vhc.invariant_coefficients(qs, ins, self.p)]
         )
-        beta = self.invariant(q_minus, interior)
-        hzd = zero_dynamics.hzd_quantities(beta, self.nodes, zero_dynamics.SPEED_NODES)
-        prof = zero_dynamics.orbit_profile(beta, self.nodes, target.nodes)
-        rows, self._speed_index = gait_rows(target, self.p, self.nodes, q_minus, beta, hzd, prof)
-        g = rows.expr()
-        N = target.nodes
-        w = integration_matrix(N)[N, :]
-        effort = ca.sum2(ca.DM(w).T * ca.sum1(prof["torque"] ** 2))
         z_ref = ca.MX.sym("z_ref", z.shape[0])
-        cost = effort / 100.0 + target.proximity * ca.sumsqr(z - z_ref)
+        cost, rows, beta, hzd, prof = self._expressions(self.nodes, z, z_ref)
+        g = rows.expr()
         self.nlp = {"x": z, "p": z_ref, "f": cost, "g": g}
         self.lbg, self.ubg = rows.lbg, rows.ubg
         self.groups = rows.groups
@@ -79,26 +72,52 @@ class GaitProblem:
         self.beta_fn = ca.Function("beta", [z], [beta])
         self.speed_fn = ca.Function("speed", [z], [hzd["speed"]])
         self._solvers: dict[tuple, ca.Function] = {}
-        self._hessians: dict[str, ca.Function] = {}
+        self._derivs: dict[str, dict[str, ca.Function]] = {}
 
-    def _hessian(self, kind: str) -> ca.Function:
-        """The exact Hessian of the Lagrangian (upper triangle) of the hard NLP ("hard") or
-        of the elastic one ("elastic"), each from one MX Hessian of the hard NLP, built
-        once (about 0.5 s): the slacks enter the elastic NLP linearly, so its Hessian is
-        the hard one's in z, zero elsewhere (CasADi built a second one for it)."""
-        if "hard" not in self._hessians:
-            x, p, f, g = (self.nlp[k] for k in "xpfg")
-            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
-            h = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])
-            self._hessians["hard"] = ca.Function("gait_hess", [x, p, lam_f, lam_g], [h])
-        if kind == "elastic" and kind not in self._hessians:
-            x, p = self.elastic["x"], self.elastic["p"]
-            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.nlp["g"].shape[0])
+    def _expressions(self, nodes, z, z_ref) -> tuple:
+        """(cost, rows, beta, hzd, prof) of the NLP at the symbols z, z_ref, its node
+        functions `nodes` (the real ones, or optimize_hessian's stand-ins)."""
+        target = self.t
+        M, N = target.M, target.nodes
+        q_minus = z[:5]
+        beta = self.invariant(q_minus, ca.reshape(z[5:], 4, M - 2))
+        hzd = zero_dynamics.hzd_quantities(beta, nodes, zero_dynamics.SPEED_NODES)
+        prof = zero_dynamics.orbit_profile(beta, nodes, N)
+        rows, self._speed_index = gait_rows(target, self.p, nodes, q_minus, beta, hzd, prof)
+        w = integration_matrix(N)[N, :]
+        effort = ca.sum2(ca.DM(w).T * ca.sum1(prof["torque"] ** 2))
+        cost = effort / 100.0 + target.proximity * ca.sumsqr(z - z_ref)
+        return cost, rows, beta, hzd, prof
+
+    def _derivatives(self, kind: str) -> dict[str, ca.Function]:
+        """IPOPT's exact derivatives (`jac_g`, `hess_lag`) of the hard NLP ("hard") or of
+        the elastic one ("elastic"), from per-node SX derivatives (optimize_hessian), built
+        once for both: the slacks enter the elastic NLP linearly, so its Hessian is the
+        hard one's in z, zero elsewhere, and its Jacobian the hard one's beside a constant."""
+        if "hard" not in self._derivs:
+            x, p = self.nlp["x"], self.nlp["p"]
+
+            def build(nodes):
+                cost, rows, *_ = self._expressions(nodes, x, p)
+                return cost, rows.expr()
+
+            jac, hess = derivatives(self.nodes, self.p, x, p, self.nlp["g"], build)
+            self._derivs["hard"] = {"jac_g": jac, "hess_lag": hess}
+        if kind == "elastic" and kind not in self._derivs:
+            hard = self._derivs["hard"]
+            x, p, g = self.elastic["x"], self.elastic["p"], self.elastic["g"]
             nz = self.nlp["x"].shape[0]
-            h = self._hessians["hard"](x[:nz], p[1:], lam_f, lam_g)
+            lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
+            h = hard["hess_lag"](x[:nz], p[1:], lam_f, lam_g)
             h = ca.diagcat(h, ca.MX(self.n_slack, self.n_slack))
-            self._hessians["elastic"] = ca.Function("gait_hess_e", [x, p, lam_f, lam_g], [h])
-        return self._hessians[kind]
+            _, jz = hard["jac_g"](x[:nz], p[1:])
+            slack = x.primitives()[1]
+            j = ca.horzcat(jz, ca.jacobian(g, slack))  # the slacks' columns: constant
+            self._derivs["elastic"] = {
+                "jac_g": ca.Function("gait_jac_e", [x, p], [g, j]),
+                "hess_lag": ca.Function("gait_hess_e", [x, p, lam_f, lam_g], [h]),
+            }
+        return self._derivs[kind]
 
     def violations(self, z: np.ndarray, speed: float) -> dict[str, float]:
         """Largest violation of each constraint group at z (diagnostics)."""
@@ -141,7 +160,7 @@ class GaitProblem:
             if expand:
                 opts["expand"] = True
             else:
-                opts["hess_lag"] = self._hessian(kind)
+                opts.update(self._derivatives(kind))
             self._solvers[key] = ca.nlpsol(f"gait_{kind}", "ipopt", nlp, opts)
         return self._solvers[key]
 
