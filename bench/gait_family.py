@@ -5,10 +5,10 @@ RABBIT's family target; the start member at 1.0 m/s (from `low-torque`, elastic 
 solved once. Then, per repeat: the next rung of the ladder (1.1 m/s, pulled toward the
 1.0 m/s member) by the elastic route (elastic solve from the neighbour, then the hard solve:
 the optimizer before the warm starts) and warm-started at the neighbour's primal-dual point
-on the SX-expanded NLP (rabbit.gait.optimize.solve_near); and a smoothing solve (the 1.1 m/s
+(rabbit.gait.optimize.solve_near); and a smoothing solve (the 1.1 m/s
 member again, pulled toward a point 30 % of the way back to its neighbour) by the elastic
 route from that reference and warm-started at the member itself. The build of the
-SX-expanded solver (once per process) is timed once. Needs CasADi (the codegen extra).
+warm-start solver (once per process) is timed once. Needs CasADi (the codegen extra).
 """
 
 from __future__ import annotations
@@ -76,11 +76,11 @@ def run(ctx) -> list[Row]:
     rows.append(
         Row(
             SECTION,
-            "build of the SX-expanded warm-start solver (once per process)",
+            "build of the warm-start solver (once per process)",
             "s",
             build,
             repeats=1,
-            note="the expanded Hessian of the Lagrangian: 8.8 million SX nodes",
+            note="its exact derivatives from per-node SX derivatives (optimize_hessian)",
         )
     )
     return rows

@@ -135,8 +135,8 @@ rabbit-uniform: 58 s, where the elastic route takes 6 s)."""
 
 
 def near_solver(prob: GaitProblem):
-    """Build (once) the solver of solve_near: the SX-expanded hard NLP, warm-started."""
-    return prob._solver("hard", False, NEAR_MAX_ITER, warm=True, expand=True)
+    """Build (once) the solver of solve_near: the hard NLP, warm-started."""
+    return prob._solver("hard", False, NEAR_MAX_ITER, warm=True)
 
 
 def solve_near(
@@ -147,13 +147,13 @@ def solve_near(
     *,
     z_ref: np.ndarray,
 ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None:
-    """The hard NLP warm-started at a neighbouring solution's primal-dual point (z, duals),
-    on the SX-expanded NLP: 5-15 iterations when z solves the same NLP with another
+    """The hard NLP warm-started at a neighbouring solution's primal-dual point (z, duals):
+    5-15 iterations when z solves the same NLP with another
     proximity reference (a smoothing sweep), 6-18 (up to 32) for the next rung of RABBIT's
     ladder, 0.05 or 0.1 m/s away. (z, duals) of the solution, or None where IPOPT does not
     succeed from there within NEAR_MAX_ITER iterations (solve_at's elastic route decides)."""
     near_solver(prob)
-    z3, st = prob.solve(z, speed, z_ref=z_ref, duals=duals, expand=True, max_iter=NEAR_MAX_ITER)
+    z3, st = prob.solve(z, speed, z_ref=z_ref, duals=duals, max_iter=NEAR_MAX_ITER)
     return (z3, _duals(st)) if st["success"] else None
 
 

@@ -140,14 +140,11 @@ class GaitProblem:
         sol = solver(x0=z0, p=z0, lbg=self.lbg1, ubg=self.ubg1)
         return np.array(sol["x"]).ravel(), solver.stats()
 
-    def _solver(
-        self, kind: str, verbose: bool, max_iter: int, warm: bool = False, expand: bool = False
-    ):
-        """The IPOPT solver of `kind` ("elastic" or "hard"), built once per option set:
-        building one differentiates the NLP (about a second), a solve reuses it. expand:
-        the NLP expanded to scalar (SX) expressions first, which takes about 9 s to build
-        and makes each iteration 2.3 times cheaper (its exact Hessian is most of one)."""
-        key = (kind, verbose, max_iter, warm, expand)
+    def _solver(self, kind: str, verbose: bool, max_iter: int, warm: bool = False):
+        """The IPOPT solver of `kind` ("elastic" or "hard"), built once per option set on
+        the exact derivatives of _derivatives (built once for all, about 0.5 s). The
+        SX-expanded NLP (CasADi's `expand`) took 9 s to build and had slower iterations."""
+        key = (kind, verbose, max_iter, warm)
         if key not in self._solvers:
             if kind == "elastic":
                 opts = _ipopt(verbose, max_iter, tol=1e-8)
@@ -157,10 +154,7 @@ class GaitProblem:
                 nlp = self.nlp
             if warm:
                 opts.update(WARM_START)
-            if expand:
-                opts["expand"] = True
-            else:
-                opts.update(self._derivatives(kind))
+            opts.update(self._derivatives(kind))
             self._solvers[key] = ca.nlpsol(f"gait_{kind}", "ipopt", nlp, opts)
         return self._solvers[key]
 
@@ -204,16 +198,15 @@ class GaitProblem:
         verbose: bool = False,
         z_ref: np.ndarray | None = None,
         duals: tuple[np.ndarray, np.ndarray] | None = None,
-        expand: bool = False,
     ):
         """The hard NLP from z0 (a feasible start, e.g. from solve_elastic); z_ref: the
         reference of the proximity term (default z0). duals = (lam_g, lam_x) of the elastic
         solution at z0: a warm start (IPOPT's barrier starts small, at the multipliers),
-        which finishes in a few iterations instead of twenty. expand: on the SX-expanded
-        NLP (see _solver). The stats carry the solution's multipliers (`lam_g`, `lam_x`)."""
+        which finishes in a few iterations instead of twenty. The stats carry the solution's
+        multipliers (`lam_g`, `lam_x`)."""
         lbg, ubg = self._bounds(speed)
         warm = duals is not None
-        solver = self._solver("hard", verbose, max_iter, warm, expand)
+        solver = self._solver("hard", verbose, max_iter, warm)
         kw = {"lam_g0": duals[0], "lam_x0": duals[1]} if warm else {}
         sol = solver(x0=z0, p=z0 if z_ref is None else z_ref, lbg=lbg, ubg=ubg, **kw)
         stats = dict(solver.stats())
