@@ -131,12 +131,17 @@ class GaitProblem:
 
     def find_start(self, z0: np.ndarray, *, verbose: bool = False):
         """Phase 1: nearest shape to z0 with a periodic orbit and zeta >= ZETA_START."""
-        solver = ca.nlpsol(
-            "start",
-            "ipopt",
-            self.phase1,
-            {"ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.max_iter": 500},
-        )
+        x, p = self.phase1["x"], self.phase1["p"]
+
+        def build(nodes):
+            _, _, beta, hzd, prof = self._expressions(nodes, x, p)
+            g1, _, _ = phase1_rows(self.t, self.p, x[:5], beta, hzd, prof)
+            return ca.sumsqr(x - p), ca.vertcat(*g1)
+
+        jac, hess = derivatives(self.nodes, self.p, x, p, self.phase1["g"], build)
+        opts = {"ipopt.print_level": 5 if verbose else 0, "print_time": False}
+        opts |= {"ipopt.max_iter": 500, "jac_g": jac, "hess_lag": hess}
+        solver = ca.nlpsol("start", "ipopt", self.phase1, opts)
         sol = solver(x0=z0, p=z0, lbg=self.lbg1, ubg=self.ubg1)
         return np.array(sol["x"]).ravel(), solver.stats()
 
