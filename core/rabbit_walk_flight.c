@@ -72,25 +72,11 @@ int rabbit_wi_observe_flight(rabbit_walk* w, const double* x, const double* foot
 
 int rabbit_wi_flight_step(rabbit_walk* w, const double* x, const double* foot, double h,
                           double* x1, double* foot1, double* beta1, rabbit_walk_monitor* m1) {
-  enum { N = RABBIT_NX + RABBIT_WI_FOOT };
-  const rabbit_walk_data* d = &w->data;
-  const double c[4] = {0.0, 0.5, 0.5, 1.0};
-  double k[4][N], X[N], Xs[N], bs[RABBIT_WALK_NB_MAX], bn[RABBIT_WALK_NB_MAX];
-  const int nb = w->model.nb;
-  int s, i, rc;
-  memcpy(X, x, RABBIT_NX * sizeof(double));
-  memcpy(X + RABBIT_NX, foot, RABBIT_WI_FOOT * sizeof(double));
-  for (s = 0; s < 4; ++s) {
-    for (i = 0; i < N; ++i) Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * k[s - 1][i];
-    for (i = 0; i < nb; ++i) bs[i] = d->beta[i] + d->dbeta[i] * (c[s] * h);
-    if ((rc = flight_dx(w, Xs, bs, d->dbeta, k[s])) != 0) return rc;
-  }
-  for (i = 0; i < N; ++i) Xs[i] = X[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-  for (i = 0; i < nb; ++i) bn[i] = d->beta[i] + d->dbeta[i] * h;
-  memcpy(x1, Xs, RABBIT_NX * sizeof(double));
-  memcpy(foot1, Xs + RABBIT_NX, RABBIT_WI_FOOT * sizeof(double));
-  if (beta1) memcpy(beta1, bn, (size_t)nb * sizeof(double));
-  return m1 ? rabbit_wi_observe_flight(w, Xs, foot1, bn, d->dbeta, m1) : 0;
+  double bn[RABBIT_WALK_NB_MAX];
+  const int rc = rabbit_wi_rk4_foot(w, flight_dx, x, foot, RABBIT_WI_FOOT, h, x1, foot1, bn);
+  if (rc != 0) return rc;
+  if (beta1) memcpy(beta1, bn, (size_t)w->model.nb * sizeof(double));
+  return m1 ? rabbit_wi_observe_flight(w, x1, foot1, bn, w->data.dbeta, m1) : 0;
 }
 
 /* Y (5x2) and G (2x2), column-major, of rabbit_foot_inverse_inertia at q. */

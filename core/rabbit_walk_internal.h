@@ -173,6 +173,14 @@ int rabbit_wi_low_level_after_impact(rabbit_walk* w, double* x);
 
 /* ---- rabbit_walk_slip.c */
 #define RABBIT_WI_FOOT 4 /* the stance foot's state (x_f, dx_f, y_f, dy_f), data.foot */
+/* d/dt of X = (x, the stance foot's state) at beta, dbeta (a plant with the foot free). */
+typedef int (*rabbit_wi_deriv_fn)(rabbit_walk* w, const double* X, const double* beta,
+                                  const double* dbeta, double* dX);
+/* Classical RK4 over h of X = (x, foot[0 .. nf - 1]) with dX = dx(X, beta(t), dbeta),
+ * beta(t) = beta + dbeta t as the step: x1, foot1 (nf values) and beta1 (nb values). */
+int rabbit_wi_rk4_foot(rabbit_walk* w, rabbit_wi_deriv_fn dx, const double* x,
+                       const double* foot, int nf, double h, double* x1, double* foot1,
+                       double* beta1);
 /* The contact events of a segment (data.contact_event). */
 enum { RABBIT_WI_EV_CONE = 1, RABBIT_WI_EV_STOP, RABBIT_WI_EV_LIFT, RABBIT_WI_EV_LAND };
 /* The stick-slip judge is on: contact SLIP, mu > 0 and a plant that can slide. */

@@ -85,30 +85,37 @@ static int observe_sliding(rabbit_walk* w, const double* x, const double* beta,
   return sliding(w, x, mu_s(w), NULL, NULL, m->grf, &kn);
 }
 
-/* Classical RK4 over h of the sliding plant (beta(t) = beta + dbeta t, as the step). */
-static int slide_step(rabbit_walk* w, const double* x, const double* foot, double h,
-                      double* x1, double* foot1, double* beta1, rabbit_walk_monitor* m1) {
-  enum { N = RABBIT_NX + 2 };
+int rabbit_wi_rk4_foot(rabbit_walk* w, rabbit_wi_deriv_fn dx, const double* x,
+                       const double* foot, int nf, double h, double* x1, double* foot1,
+                       double* beta1) {
+  enum { N = RABBIT_NX + RABBIT_WI_FOOT };
   const rabbit_walk_data* d = &w->data;
   const double c[4] = {0.0, 0.5, 0.5, 1.0};
-  double k[4][N], X[N], Xs[N], bs[RABBIT_WALK_NB_MAX], bn[RABBIT_WALK_NB_MAX];
-  const int nb = w->model.nb;
+  double k[4][N], X[N], Xs[N], bs[RABBIT_WALK_NB_MAX];
+  const int nb = w->model.nb, n = RABBIT_NX + nf;
   int s, i, rc;
   memcpy(X, x, RABBIT_NX * sizeof(double));
-  X[RABBIT_NX] = foot[0];
-  X[RABBIT_NX + 1] = foot[1];
+  memcpy(X + RABBIT_NX, foot, (size_t)nf * sizeof(double));
   for (s = 0; s < 4; ++s) {
-    for (i = 0; i < N; ++i) Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * k[s - 1][i];
+    for (i = 0; i < n; ++i) Xs[i] = s == 0 ? X[i] : X[i] + c[s] * h * k[s - 1][i];
     for (i = 0; i < nb; ++i) bs[i] = d->beta[i] + d->dbeta[i] * (c[s] * h);
-    if ((rc = slide_dx(w, Xs, bs, d->dbeta, k[s])) != 0) return rc;
+    if ((rc = dx(w, Xs, bs, d->dbeta, k[s])) != 0) return rc;
   }
-  for (i = 0; i < N; ++i) Xs[i] = X[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-  for (i = 0; i < nb; ++i) bn[i] = d->beta[i] + d->dbeta[i] * h;
+  for (i = 0; i < n; ++i) Xs[i] = X[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+  for (i = 0; i < nb; ++i) beta1[i] = d->beta[i] + d->dbeta[i] * h;
   memcpy(x1, Xs, RABBIT_NX * sizeof(double));
-  foot1[0] = Xs[RABBIT_NX];
-  foot1[1] = Xs[RABBIT_NX + 1];
-  if (beta1) memcpy(beta1, bn, (size_t)nb * sizeof(double));
-  return m1 ? observe_sliding(w, Xs, bn, d->dbeta, m1) : 0;
+  memcpy(foot1, Xs + RABBIT_NX, (size_t)nf * sizeof(double));
+  return 0;
+}
+
+/* RK4 over h of the sliding plant: X = (x, x_f, dx_f). */
+static int slide_step(rabbit_walk* w, const double* x, const double* foot, double h,
+                      double* x1, double* foot1, double* beta1, rabbit_walk_monitor* m1) {
+  double bn[RABBIT_WALK_NB_MAX];
+  const int rc = rabbit_wi_rk4_foot(w, slide_dx, x, foot, 2, h, x1, foot1, bn);
+  if (rc != 0) return rc;
+  if (beta1) memcpy(beta1, bn, (size_t)w->model.nb * sizeof(double));
+  return m1 ? observe_sliding(w, x1, bn, w->data.dbeta, m1) : 0;
 }
 
 int rabbit_wi_segment(rabbit_walk* w, const double* x, const double* foot, double h,
