@@ -210,3 +210,13 @@ def test_both_sides_take_at_most_the_c_drivers_number_of_demand_changes(tmp_path
                 load_scenario(path)
             with pytest.raises(WalkError, match="demand_n_changes must"):
                 drv.check()
+
+
+@pytest.mark.parametrize("c_field", ["max_flight", "max_lift"])
+def test_the_c_core_refuses_a_bad_hop_bound(paper, c_field):
+    """The rigid plant's hop bounds are C only (tied to MuJoCo's in test_core_contract):
+    negative or non-finite refused, 0 (any flight a fall) taken."""
+    for value in (-1e-3, math.inf, math.nan):
+        with pytest.raises(WalkError, match=rf"{c_field} must"):
+            _c_check(paper, c_field, value, {}, False)
+    _c_check(paper, c_field, 0.0, {}, False)
