@@ -19,14 +19,16 @@
  * impact while sliding uses rabbit_sliding_impact_map. The path length int |dx_f| dt of one
  * stance over cfg.max_slip is a fall "slip".
  *
- * Lift-off (rabbit_walk_flight.c): where the stuck reaction has F_y <= 0, or the slide's F_n
- * comes out <= 0 (at its onset, or at a zero of F_n on the sliding motion), the foot lifts
- * if the free robot accelerates it upward (else it jams, and the fall check judges F_y). In
+ * Lift-off (rabbit_walk_flight.c): where the stuck reaction has F_y <= 0 and the free robot
+ * accelerates the foot upward (else it jams, and the fall check judges F_y), at a zero of
+ * F_n on the sliding motion, or at a landing into a slide whose F_n would be <= 0. A slide
+ * whose F_n comes out <= 0 at its onset, with the stuck F_y > 0, is Painleve's neighbourhood
+ * (kn small): the foot jams there, as before the flight phase. In
  * the air until y_f returns to 0 (a zero of y_f on the flight's motion), then the landing
  * impact and the stick rule. The mode machine:
  *
  *   stuck --(cone margin 0: stick rule)--> sliding --(dx_f 0: stick rule)--> stuck
- *   stuck --(F_y <= 0, lift-off)--> flight <--(F_n 0)-- sliding
+ *   stuck --(F_y <= 0: lift-off)--> flight <--(F_n 0)-- sliding
  *   flight --(y_f 0: landing impact)--> stuck (then the stick rule) or sliding */
 #include "rabbit_walk_internal.h"
 
@@ -185,9 +187,10 @@ static int stick_rule(rabbit_walk* w, int forced) {
     d->mon.grf[1] = F[1];
     return 0;
   }
-  if (fy > 0.0 && ((rc = take_off(w, 0, &lifted)) != 0 || lifted)) return rc; /* slide pulls */
-  /* Painleve (no slide that keeps the foot on the ground, counted), or a stuck foot that
-   * pulls and can neither lift nor slide: the normal force's fall check judges it */
+  /* Painleve or its neighbourhood (no slide that keeps the foot on the ground: kn <= 0, or
+   * kn small and the sliding F_n < 0 though the stuck F_y > 0): the foot jams, as a
+   * compliant contact has it (MuJoCo walks these), and it is counted; or a stuck foot that
+   * pulls and can neither lift nor slide: the normal force's fall check judges it. */
   jam(w, fy > 0.0);
   return 0;
 }

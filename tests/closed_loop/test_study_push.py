@@ -120,16 +120,15 @@ def test_a_late_pulse_that_saturates_the_stance_hip_is_walked_through():
     assert s["step"][-1] >= 9
 
 
-@pytest.mark.parametrize("phase", [0.64, 0.76])
+@pytest.mark.parametrize("phase", [0.76, 0.771])
 def test_a_pulse_end_that_lifts_the_stance_foot_is_a_hop(phase):
-    """+100 N m from phase 0.64 or 0.76 of step 3 (trials of the +100 N m class, seed 11):
+    """+100 N m from phase 0.76 or 0.771 of step 3 (trials of the +100 N m class, seed 11):
     for one tick after the pulse ends the observer still subtracts it, and the stuck foot's
     reaction would pull. The rigid plant lifts the foot (both feet in the air), it skims
-    below 0.3 mm for 10-28 ms (measured 16.2 and 16.8 ms) and lands again; the walk goes on.
-    Before the flight phase the pulse at 0.76 was a fall normal_force (lift-off) in step 3,
-    and the one at 0.64 walked with the foot jammed on the ground; at 0.76 the swing foot
-    strikes while the stance foot is still in the air (the impact map with the old stance
-    foot moving)."""
+    below 0.3 mm for 10-28 ms (measured 16.8 and 12.6 ms) and lands again; the walk goes on,
+    where before the flight phase both were a fall normal_force (lift-off) in step 3. The
+    swing foot strikes while the stance foot is still in the air (the impact map with the
+    old stance foot moving)."""
     from rabbit.mujoco.limits import LIFT_HEIGHT, MAX_UNLOADED
 
     out = closed_loop.walker(push.scenario(push.PushParams(), 100.0, phase)).run(10)
